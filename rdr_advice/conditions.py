@@ -218,7 +218,7 @@ class Comparison(Condition):
         links = self.links()
         if len(links) == 1:
             return _compile_literal(links[0])
-        return _compile_conjunction(_literal_specs(self))
+        return _compile_conjunction(literal_specs(self))
 
     def mask(self, columns, rows):
         result = None
@@ -273,31 +273,31 @@ def _compile_literal(lit: Literal) -> Callable[[Mapping], bool]:
     if lit.op == "<":
         def test(case):
             v = case[name]
-            if v.__class__ is expected:
+            if type(v) is expected:
                 return v < value
             return coerce_case_value(name, v, expected) < value
     elif lit.op == "<=":
         def test(case):
             v = case[name]
-            if v.__class__ is expected:
+            if type(v) is expected:
                 return v <= value
             return coerce_case_value(name, v, expected) <= value
     elif lit.op == ">":
         def test(case):
             v = case[name]
-            if v.__class__ is expected:
+            if type(v) is expected:
                 return v > value
             return coerce_case_value(name, v, expected) > value
     elif lit.op == ">=":
         def test(case):
             v = case[name]
-            if v.__class__ is expected:
+            if type(v) is expected:
                 return v >= value
             return coerce_case_value(name, v, expected) >= value
     else:
         def test(case):
             v = case[name]
-            if v.__class__ is expected:
+            if type(v) is expected:
                 return compare(v, value)
             return compare(coerce_case_value(name, v, expected), value)
     return test
@@ -322,7 +322,7 @@ def _compile_bool(name: str, expected, op, value: bool) -> Callable[[Mapping], b
     return negated
 
 
-def _literal_specs(cond: "Condition"):
+def literal_specs(cond: "Condition"):
     """``(feature, expected class, operator, value)`` for each link of a conjunction of simple
     links (comparisons, bare and negated Boolean features), or ``None`` for anything else."""
     if isinstance(cond, Comparison):
@@ -334,7 +334,7 @@ def _literal_specs(cond: "Condition"):
     if isinstance(cond, And):
         specs = []
         for part in cond.operands:
-            sub = _literal_specs(part)
+            sub = literal_specs(part)
             if sub is None:
                 return None
             specs.extend(sub)
@@ -349,12 +349,12 @@ def _compile_conjunction(specs) -> Callable[[Mapping], bool]:
 
         def both(case):
             v = case[n1]
-            if v.__class__ is not e1:
+            if type(v) is not e1:
                 v = coerce_case_value(n1, v, e1)
             if not op1(v, t1):
                 return False
             v = case[n2]
-            if v.__class__ is not e2:
+            if type(v) is not e2:
                 v = coerce_case_value(n2, v, e2)
             return op2(v, t2)
 
@@ -363,7 +363,7 @@ def _compile_conjunction(specs) -> Callable[[Mapping], bool]:
     def every(case):
         for name, expected, op, value in specs:
             v = case[name]
-            if v.__class__ is not expected:
+            if type(v) is not expected:
                 v = coerce_case_value(name, v, expected)
             if not op(v, value):
                 return False
@@ -389,7 +389,7 @@ class Membership(Condition):
 
         def member(case):
             v = case[name]
-            if v.__class__ is expected:
+            if type(v) is expected:
                 return v in values
             return coerce_case_value(name, v, expected) in values
 
@@ -417,7 +417,7 @@ class Not(Condition):
         return not self.operand.holds(case)
 
     def compile(self):
-        specs = _literal_specs(self)
+        specs = literal_specs(self)
         if specs is not None:
             return _compile_conjunction(specs) if len(specs) > 1 else _compile_bool(*specs[0])
         inner = self.operand.compile()
@@ -446,7 +446,7 @@ class And(Condition):
         return all(op.holds(case) for op in self.operands)
 
     def compile(self):
-        specs = _literal_specs(self)
+        specs = literal_specs(self)
         if specs is not None:
             return _compile_conjunction(specs)
         parts = [op.compile() for op in self.operands]

@@ -38,6 +38,7 @@ from .conditions import (
     format_value,
 )
 from .errors import Conflict, CornerstoneConflict, RuleError
+from .inference import compile_chain
 from .schema import FeatureSchema
 
 __all__ = [
@@ -281,16 +282,25 @@ class KnowledgeBase:
 
     # -- compiled views --------------------------------------------------------------
     def _recompile(self) -> None:
-        def compile_block(block, path):
-            out = []
+        conclusions = {}
+
+        def conclude(block, path):
             for r in block:
                 here = path + (r.name,)
-                out.append((r.condition.compile(), Conclusion(r.action, r.name, here),
-                            compile_block(r.children, here)))
-            return tuple(out)
+                conclusions[id(r)] = Conclusion(r.action, r.name, here)
+                conclude(r.children, here)
 
-        self._compiled = compile_block(self.top_rules, ())
+        def compile_block(block):
+            return tuple((r.condition.compile(), conclusions[id(r)], compile_block(r.children))
+                         for r in block)
+
+        conclude(self.top_rules, ())
+        # The chain of closures where the tree allows it; a loop over blocks for trees too
+        # deep to chain (see rdr_advice.inference).
         self._root_conclusion = Conclusion(self.default, None, ())
+        self._chain = compile_chain(self.top_rules, lambda r: conclusions[id(r)],
+                                    self._root_conclusion)
+        self._compiled = compile_block(self.top_rules) if self._chain is None else ()
         self._read = tuple(sorted({f for r in self.rules for f in r.condition.features()},
                                   key=self.schema.names.index))
         index = {a: i for i, a in enumerate(self.schema.actions)}
@@ -315,16 +325,9 @@ class KnowledgeBase:
         this fast; ranges and enum values are not checked here: ``kb.schema.check(case)``
         validates a whole case.
         """
-        result = self._root_conclusion
-        block = self._compiled
+        chain = self._chain
         try:
-            while block:
-                for test, conclusion, children in block:
-                    if test(case):
-                        result, block = conclusion, children
-                        break
-                else:
-                    break
+            return chain(case) if chain is not None else self._walk(case)
         except KeyError as err:
             raise RuleError(f"case is missing feature {err.args[0]!r}, which rule conditions "
                             "read") from None
@@ -333,6 +336,18 @@ class KnowledgeBase:
                 raise RuleError(f"a case is a mapping of feature names to values, got "
                                 f"{type(case).__name__}") from None
             raise
+
+    def _walk(self, case: Mapping) -> Conclusion:
+        # inference for trees too deep to chain: a loop over the compiled blocks
+        result = self._root_conclusion
+        block = self._compiled
+        while block:
+            for test, conclusion, children in block:
+                if test(case):
+                    result, block = conclusion, children
+                    break
+            else:
+                break
         return result
 
     def classify_batch(self, columns: Mapping[str, Iterable]) -> np.ndarray:

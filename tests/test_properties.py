@@ -1,5 +1,7 @@
 """Invariants of the rule knowledge base, checked with hypothesis."""
 
+import math
+
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -7,7 +9,7 @@ from hypothesis import strategies as st
 import rdr_advice
 from rdr_advice import CornerstoneConflict, RuleError
 
-from .strategies import ACTIONS, cases, condition, kb_texts
+from .strategies import ACTIONS, cases, condition, kb_texts, numbers, speeds, velocities
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -30,6 +32,42 @@ def test_classify_batch_equals_classify_row_by_row(text, rows):
     got = kb.classify_batch(columns)
     want = [kb.schema.actions.index(a) if (a := kb.classify(r).action) else -1 for r in rows]
     assert got.tolist() == want
+
+
+def reference_classify(kb, case):
+    """SCRDR inference written plainly from the rules' public ``condition.holds``."""
+    result, block = rdr_advice.Conclusion(kb.default, None, ()), kb.top_rules
+    while block:
+        for rule in block:
+            if rule.condition.holds(case):
+                result = rdr_advice.Conclusion(rule.action, rule.name, result.path + (rule.name,))
+                block = rule.children
+                break
+        else:
+            break
+    return result
+
+
+def beside(values):
+    """A rule constant, or the float just below or just above it (where strict and non-strict
+    bounds differ)."""
+    return st.tuples(values, st.sampled_from([-math.inf, 0.0, math.inf])).map(
+        lambda t: t[0] if t[1] == 0.0 else math.nextafter(t[0], t[1]))
+
+
+@st.composite
+def cases_at_the_edges(draw):
+    return dict(position=draw(beside(numbers)), velocity=draw(beside(velocities)),
+                blocked=draw(st.booleans()), speed=draw(beside(speeds)),
+                mode=draw(st.sampled_from(["cruise", "park"])))
+
+
+@SETTINGS
+@given(kb_texts(), st.lists(cases_at_the_edges(), min_size=1, max_size=25))
+def test_classify_equals_the_plain_reading_of_the_rules_at_their_constants(text, rows):
+    kb = rdr_advice.loads(text)
+    for row in rows:
+        assert kb.classify(row) == reference_classify(kb, row)
 
 
 @SETTINGS

@@ -167,3 +167,19 @@ def test_save_is_atomic_and_loads_back(tmp_path):
     kb.save(path)
     assert rdr_advice.load(path) == kb
     assert [p.name for p in tmp_path.iterdir()] == ["valley.rdr"]  # no temporary left behind
+
+
+def test_a_tree_too_deep_to_chain_classifies_like_a_shallow_one():
+    # 600 top-level rules: deeper than rdr_advice.inference.MAX_CHAIN, so classify walks it
+    # with a loop; the answers are those of the plain reading of the rules
+    from rdr_advice.inference import MAX_CHAIN
+
+    count = MAX_CHAIN + 200
+    rules = "\n".join(f"rule r{i}: if position > {0.5 - i / 1000:.3f} and velocity < 0.05 "
+                      f"then {'push_left' if i % 2 else 'push_right'}" for i in range(count))
+    kb = rdr_advice.loads(HEADER + rules + "\n")
+    case = state(position=0.5 - (count - 1) / 1000 + 0.0001, velocity=0.0)
+    assert kb.classify(case).rule == f"r{count - 1}"
+    assert kb.classify(state(position=-1.0, velocity=0.0)) == rdr_advice.Conclusion(None, None, ())
+    with pytest.raises(rdr_advice.RuleError, match="velocity"):
+        kb.classify({"position": 0.6})
