@@ -491,17 +491,17 @@ class KnowledgeBase:
             by = f"rule {parent.name!r}" if parent is not None else "the root (default)"
             raise RuleError(f"the case already gets {action or 'none'} from {by}; nothing to refine")
         new_rule = Rule(name, cond, action, cases=[case], meta=meta)
-        trial = self.copy()
-        trial_parent = trial.rule(parent.name) if parent is not None else None
-        trial._block_of(trial_parent).append(_copy.deepcopy(new_rule))
-        trial._recompile()
+        # The new rule goes last in the parent's block, so it is tried exactly for the cases
+        # that conclude at the parent today: a stored case changes action if and only if it
+        # concludes there and the condition holds for it (the parent's action is not `action`,
+        # checked above). No trial copy is needed; test_properties checks this against one.
+        parent_name = parent.name if parent is not None else None
         conflicts = []
         for owner, stored in self.cornerstones():
             before = self.classify(stored)
-            after = trial.classify(stored)
-            if before.action != after.action:
-                conflicts.append(Conflict(owner, stored, before.action, after.action, after.rule))
-        return Proposal(new_rule, parent.name if parent else None, case, tuple(conflicts), exempt)
+            if before.rule == parent_name and cond.holds(stored):
+                conflicts.append(Conflict(owner, stored, before.action, action, name))
+        return Proposal(new_rule, parent_name, case, tuple(conflicts), exempt)
 
     def commit(self, proposal: Proposal) -> Rule:
         """Apply a :class:`Proposal` with no blocking conflicts (see :meth:`refine`)."""

@@ -97,3 +97,25 @@ def test_refine_invariants_hold_after_every_accepted_change(text, changes, exemp
                 assert kb.classify(stored_case).action == old_action
         assert not kb.cornerstone_errors()
         assert rdr_advice.loads(kb.dumps()) == kb
+
+
+@settings(SETTINGS, max_examples=120)
+@given(kb_texts(), st.lists(st.tuples(cases(), st.sampled_from(ACTIONS), condition(1)),
+                            min_size=1, max_size=14))
+def test_proposed_conflicts_are_the_cornerstones_a_trial_change_moves(text, changes):
+    kb = rdr_advice.loads(text)
+    for case, action, cond in changes:
+        try:
+            proposal = kb.propose(case, action, cond)
+        except RuleError:
+            continue
+        trial = kb.copy()
+        trial.refine(case, action, cond, exempt=[r.name for r in kb.rules])
+        moved = []
+        for owner, stored in kb.cornerstones():
+            before, after = kb.classify(stored), trial.classify(stored)
+            if before.action != after.action:
+                moved.append((owner, stored, before.action, after.action, after.rule))
+        assert [(c.owner, c.case, c.before, c.after, c.moved_to) for c in proposal.conflicts] == moved
+        if not proposal.blocking:
+            kb.commit(proposal)
