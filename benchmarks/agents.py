@@ -1,23 +1,33 @@
 """Agent steps per second of the batched tabular agents on the vectorised mountain car.
 
     .venv/bin/python benchmarks/agents.py [--runs 100] [--steps 2000] [--rounds 3]
-                                          [--agents uql,pi-r,...]
+                                          [--workers 2] [--agents uql,pi-r,...]
 
-For each agent, in the same run: a batch of ``--runs`` independent runs trained for a budget
-of ``--steps`` steps per run (``TabularAgent.train(steps=...)``, so no run waits for another),
-and the same agent run one by one with R = 1 (a few runs of ``--steps`` steps each). Figures are
-agent steps per second in total (runs x steps / seconds; building the agent, e.g. fitting
-k-means, is not timed). Rounds are interleaved and each measurement's best round counts, so a
-moment of load from other processes does not decide a ratio.
+For each agent, in the same run:
 
-Goals (issue 4): with R = 100 at least 1,000,000 agent steps per second in total, and at least
-10x the same agents run one by one. Every agent is reported against both; the exit status is 1
-when an agent of ``--goal-agents`` (default: the unassisted agent, ``uql``) misses one.
+- *one process*: a batch of ``--runs`` independent runs trained for a budget of ``--steps``
+  steps per run (``TabularAgent.train(steps=...)``, so no run waits for another);
+- *the machine*: ``--workers`` such batches at once, one per process (one per core, as
+  ``rdr-advice experiment --jobs 2`` runs the paper's grid: one batch of R = 100 runs per
+  agent), started together behind a barrier; the figure is all their steps over the time from
+  the barrier to the last batch's end;
+- *one by one*: the same agent with R = 1 (``--single-runs`` runs of ``--steps`` steps each,
+  one after the other).
+
+Figures are agent steps per second in total (runs x steps / seconds; building the agent, e.g.
+fitting k-means, is not timed). Rounds are interleaved and each measurement's best round
+counts, so a moment of load from other processes does not decide a ratio.
+
+Goals (issue 4): with R = 100, at least 1,000,000 agent steps per second in total on this
+2-core machine (the machine figure), and at least 10x the same agents run one by one (the
+one-process figure over the one-by-one figure). Every agent is reported against both; the exit
+status is 1 when an agent of ``--goal-agents`` (default: every agent measured) misses one.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import platform
 import sys
@@ -50,6 +60,44 @@ def batch_rate(name: str, runs: int, steps: int, seed: int) -> float:
     return runs * steps / elapsed
 
 
+def _batch_worker(name: str, runs: list[int], steps: int, seed: int, barrier, results) -> None:
+    # a short untimed run first, as the one-process figure has the one-by-one runs before it:
+    # the process-wide caches (the rule-condition parser, imports) are then warm in both
+    single_rate(name, 1, min(steps, 500), seed)
+    agent = build_tabular_agent(ENV, resolve_agent(name), seed=seed, runs=runs,
+                                clusters=CLUSTERS)
+    try:
+        barrier.wait()
+        start = time.perf_counter()  # CLOCK_MONOTONIC: comparable across processes
+        agent.train(steps=steps)
+        results.put((start, time.perf_counter()))
+    finally:
+        agent.env.close()
+
+
+def machine_rate(name: str, runs: int, steps: int, seed: int, workers: int) -> float:
+    """Agent steps per second of ``workers`` batches of ``runs`` runs trained at once, one per
+    process (distinct run indices, so every batch does its own work)."""
+    # spawn, not fork: a forked child can hang on locks its parent held (BLAS, OpenMP)
+    context = multiprocessing.get_context("spawn")
+    barrier = context.Barrier(workers)
+    results = context.Queue()
+    procs = [context.Process(target=_batch_worker,
+                             args=(name, list(range(k * runs, (k + 1) * runs)), steps, seed,
+                                   barrier, results))
+             for k in range(workers)]
+    for proc in procs:
+        proc.start()
+    spans = [results.get(timeout=600) for _ in procs]
+    for proc in procs:
+        proc.join()
+        if proc.exitcode != 0:
+            raise SystemExit(f"a worker for {name} failed (exit {proc.exitcode})")
+    start = min(s for s, _ in spans)
+    end = max(e for _, e in spans)
+    return workers * runs * steps / (end - start)
+
+
 def single_rate(name: str, count: int, steps: int, seed: int) -> float:
     """Agent steps per second of ``count`` runs trained one after the other with R = 1."""
     total = 0.0
@@ -72,20 +120,26 @@ def main(argv=None) -> int:
     parser.add_argument("--single-runs", type=int, default=2,
                         help="runs of R = 1 timed one by one (default 2)")
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (default 3)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="batches trained at once for the machine figure (default: the "
+                             "number of CPUs)")
     parser.add_argument("--agents", default=",".join(DEFAULT_AGENTS),
                         help="comma-separated agent names")
-    parser.add_argument("--goal-agents", default="uql",
-                        help="agents whose goals decide the exit status (default uql)")
+    parser.add_argument("--goal-agents", default=None,
+                        help="agents whose goals decide the exit status (default: all)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     names = [n.strip() for n in args.agents.split(",") if n.strip()]
-    goal_agents = {n.strip() for n in args.goal_agents.split(",") if n.strip()}
+    goal_agents = (set(names) if args.goal_agents is None
+                   else {n.strip() for n in args.goal_agents.split(",") if n.strip()})
 
-    print(f"# tabular agents on {ENV}: R = {args.runs} x {args.steps} steps vs R = 1 one by "
-          f"one ({args.single_runs} x {args.steps} steps); best of {args.rounds} rounds")
+    print(f"# tabular agents on {ENV}: R = {args.runs} x {args.steps} steps in one process, "
+          f"{args.workers} such batches at once (the machine), and R = 1 one by one "
+          f"({args.single_runs} x {args.steps} steps); best of {args.rounds} rounds")
     print(f"# {platform.python_implementation()} {platform.python_version()}, "
           f"{os.cpu_count()} CPUs")
     best_batch = {n: 0.0 for n in names}
+    best_machine = {n: 0.0 for n in names}
     best_single = {n: 0.0 for n in names}
     for _ in range(args.rounds):
         for name in names:
@@ -93,26 +147,28 @@ def main(argv=None) -> int:
                                     single_rate(name, args.single_runs, args.steps, args.seed))
             best_batch[name] = max(best_batch[name],
                                    batch_rate(name, args.runs, args.steps, args.seed))
-    print(f"{'agent':<12} {'R=' + str(args.runs) + ' steps/s':>16} {'R=1 steps/s':>12} "
-          f"{'ratio':>7}  goals (>= {GOAL_RATE:,}/s, >= {GOAL_RATIO:g}x)")
+            best_machine[name] = max(best_machine[name],
+                                     machine_rate(name, args.runs, args.steps, args.seed,
+                                                  args.workers))
+    print(f"{'agent':<12} {'machine steps/s':>16} {'1 process':>12} {'R=1':>9} {'ratio':>7} "
+          f"{'scaling':>8}  goals (machine >= {GOAL_RATE:,}/s, 1 process / R=1 >= "
+          f"{GOAL_RATIO:g}x)")
     failed = []
     for name in names:
-        rate, single = best_batch[name], best_single[name]
+        machine, rate, single = best_machine[name], best_batch[name], best_single[name]
         ratio = rate / single if single else float("inf")
-        ok_rate, ok_ratio = rate >= GOAL_RATE, ratio >= GOAL_RATIO
+        ok_rate, ok_ratio = machine >= GOAL_RATE, ratio >= GOAL_RATIO
         verdict = "met" if ok_rate and ok_ratio else (
             "missed: " + ", ".join(w for w, ok in (("rate", ok_rate), ("ratio", ok_ratio))
                                    if not ok))
-        binding = " (goal agent)" if name in goal_agents else ""
-        print(f"{name:<12} {rate:>16,.0f} {single:>12,.0f} {ratio:>6.1f}x  {verdict}{binding}")
+        print(f"{name:<12} {machine:>16,.0f} {rate:>12,.0f} {single:>9,.0f} {ratio:>6.1f}x "
+              f"{machine / rate:>7.2f}x  {verdict}")
         if name in goal_agents and not (ok_rate and ok_ratio):
             failed.append(name)
-    short = [n for n in names if best_batch[n] < GOAL_RATE]
-    if short:
-        print(f"the {GOAL_RATE:,} steps/s goal is missed by: {', '.join(short)}")
     if failed:
-        print(f"goal agents that miss a goal: {', '.join(failed)}")
+        print(f"agents that miss a goal: {', '.join(failed)}")
         return 1
+    print("all goals met")
     return 0
 
 

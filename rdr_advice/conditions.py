@@ -123,7 +123,12 @@ class Condition:
 
     def features(self) -> frozenset[str]:
         """Names of the features the condition reads."""
-        return frozenset(lit.feature for lit in self.literals())
+        # conditions are immutable: work the set out once (knowledge bases ask on every change)
+        found = self.__dict__.get("_features")
+        if found is None:
+            found = frozenset(lit.feature for lit in self.literals())
+            object.__setattr__(self, "_features", found)
+        return found
 
     def literals(self) -> Iterator[Literal]:
         """Every feature link, in source order (``Not`` does not negate them here)."""
