@@ -77,6 +77,7 @@ from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE, Query
 
 from .factory import ClusterConfig
 from .networks import ACTIVATIONS, IMAGE_SHAPE, NETWORKS, build_q_network, frames_to_tensor
+from .progress import progress_bar
 from .replay import ReplayBatch, ReplayBuffer
 from .streams import RunStreams, run_int_seed, run_seed_sequence
 from .tabular import TrainingResult
@@ -383,11 +384,13 @@ class DQNAgent:
                       else None)
 
     # -- training ------------------------------------------------------------------------
-    def train(self, episodes: int, *, progress: bool = False) -> TrainingResult:
+    def train(self, episodes: int, *, progress=False) -> TrainingResult:
         """Run ``episodes`` episodes, learning as it goes; returns their per-episode steps,
         rewards, interactions and reuses (a one-run :class:`~agents.tabular.TrainingResult`
         whose ``q`` is empty: the values live in the network). Training can continue with
-        another call; this agent's first call resets the environment with the run's seed."""
+        another call; this agent's first call resets the environment with the run's seed.
+        ``progress``: ``True`` shows a tqdm bar of episodes; a callable is called with each
+        finished episode's increment instead (:mod:`agents.progress`)."""
         if not _is_int(episodes) or episodes < 1:
             raise ConfigError(f"episodes must be a positive int, got {episodes!r}")
         episodes = int(episodes)
@@ -404,7 +407,7 @@ class DQNAgent:
         inter_out = np.zeros((1, episodes), dtype=np.int64)
         reuse_out = np.zeros((1, episodes), dtype=np.int64)
         log: list[dict] | None = [] if self.log_interactions else None
-        bar = _progress(progress, episodes)
+        bar = progress_bar(progress, episodes, "episodes")
         reset_seed = None if self._env_seeded else run_int_seed(self.seed, self.run, "env")
         self._env_seeded = True
         obs, info = env.reset(seed=reset_seed)
@@ -544,12 +547,6 @@ class DQNAgent:
         self.load_state_dict(state)
 
 
-def _progress(enabled: bool, total: int):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="episode", desc="training", leave=False)
 
 
 # -- the domestic robot's agents -----------------------------------------------------------
@@ -715,14 +712,15 @@ def _robot_config(config) -> RobotConfig:
 
 
 def run_robot(key: str, *, seed: int, run: int, episodes: int,
-              config: RobotConfig | DQNConfig | None = None
+              config: RobotConfig | DQNConfig | None = None, progress=False
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Train one run of a robot agent (``dqn``, ``npi-r``, ``bpa-r``, ...) for ``episodes``
     episodes; returns its per-episode ``(steps, reward, interactions)`` as ``(episodes,)``
-    arrays (int64, float64, int64). Runs are reproducible from ``(seed, run)``."""
+    arrays (int64, float64, int64). Runs are reproducible from ``(seed, run)``. ``progress``
+    as for :meth:`DQNAgent.train`."""
     agent = build_robot_agent(key, seed=seed, run=run, config=config)
     try:
-        result = agent.train(episodes)
+        result = agent.train(episodes, progress=progress if progress is not None else False)
     finally:
         agent.env.close()
     return result.steps[0], result.rewards[0], result.interactions[0]
@@ -732,7 +730,7 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
                 episodes: int, config: RobotConfig | DQNConfig | None = None,
                 ppr: PPRConfig | None = None, accuracy: float | None = None,
                 availability: float | None = None, rules_path=None,
-                log_interactions: bool = False, progress: bool = False) -> TrainingResult:
+                log_interactions: bool = False, progress=False) -> TrainingResult:
     """Train runs of a robot agent one after the other (``runs``: R or the run ids) and gather
     them into one :class:`~agents.tabular.TrainingResult` (rows in run order), as
     ``rdr-advice train --env rdr_advice/DomesticRobot-v0`` does. ``ppr``, ``accuracy`` and

@@ -55,6 +55,7 @@ from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
                               Query, User)
 
 from .batch_env import BatchEnv
+from .progress import progress_bar
 from .streams import RunStreams
 
 __all__ = ["QLearningConfig", "PAPER_CONFIGS", "paper_config", "TabularAgent", "TrainingResult"]
@@ -290,13 +291,14 @@ class TabularAgent:
 
     # -- training ------------------------------------------------------------------------
     def train(self, episodes: int | None = None, *, steps: int | None = None,
-              progress: bool = False) -> TrainingResult:
+              progress=False) -> TrainingResult:
         """Train every run for ``episodes`` episodes, or for a budget of ``steps`` agent steps
         per run (exactly one of the two); returns the per-episode results.
 
         With ``steps`` every run takes exactly that many steps (no run waits for another) and
         the episodes each run completed are recorded (``TrainingResult.episodes_done``).
-        ``progress`` shows a tqdm bar (episodes of the slowest run, or steps).
+        ``progress``: ``True`` shows a tqdm bar (episodes of the slowest run, or steps); a
+        callable is called with each increment instead (:mod:`agents.progress`).
         """
         if (episodes is None) == (steps is None):
             raise ConfigError("train() needs exactly one of episodes= and steps=")
@@ -371,7 +373,7 @@ class TabularAgent:
         raw = env.reset()
         key = disc(raw)
         cell = rowbase + key
-        bar = _progress(progress, budget, label)
+        bar = progress_bar(progress, budget, label)
         shown = 0
         t = block
         batch_steps = -block  # the first refill below adds a whole block before any step
@@ -638,9 +640,3 @@ def _row_max(n_actions: int):
     return row_max
 
 
-def _progress(enabled: bool, total: int, unit: str):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit=unit.rstrip("s"), desc="training", leave=False)

@@ -218,7 +218,10 @@ def test_the_advisor_module_imports_neither_torch_nor_pymunk():
 # -- training, advice, PPR -----------------------------------------------------------------
 @pytest.mark.parametrize("key", ["dqn", "npi-r", "bpa-r"])
 def test_each_robot_key_trains_and_reports_per_episode_arrays(key):
-    steps, reward, interactions = run_robot(key, seed=1, run=0, episodes=2, config=TINY_ROBOT)
+    calls = []
+    steps, reward, interactions = run_robot(key, seed=1, run=0, episodes=2, config=TINY_ROBOT,
+                                            progress=calls.append)
+    assert calls == [1, 1]  # one increment per finished episode
     assert steps.shape == reward.shape == interactions.shape == (2,)
     assert steps.dtype == np.int64 and interactions.dtype == np.int64
     assert (steps <= 24).all()

@@ -131,3 +131,23 @@ def test_a_failing_unit_stops_the_whole_pool_with_its_error(tmp_path):
     with pytest.raises(ConfigError, match="cannot load the unit runner"):
         run_experiment(config)
     assert time.perf_counter() - started < 60
+
+
+def test_units_report_their_run_episodes_as_they_train():
+    from agents.experiments import run_unit
+    from rdr_advice.experiments.runner import Unit
+
+    calls = []
+    records = run_unit(Unit("mountain-car", "rdr_advice/MountainCar-v0", "pi-r", (0, 1, 2), 4, 5),
+                       progress=calls.append)
+    assert sum(calls) == 12 and len(calls) >= 2 and all(n % 3 == 0 for n in calls)
+    alone = run_unit(Unit("mountain-car", "rdr_advice/MountainCar-v0", "pi-r", (0, 1, 2), 4, 5))
+    assert [r.steps for r in records] == [r.steps for r in alone]  # reporting changes nothing
+
+
+def test_the_progress_bar_of_a_pool_counts_every_episode(tmp_path):
+    result = subprocess.run([CLI, "experiment", "mountain-car", "--runs", "2", "--episodes", "6",
+                             "--agents", "uql,pi-r", "--jobs", "2", "--progress", "--no-plots",
+                             "--out", str(tmp_path)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "24/24" in result.stderr and "episode" in result.stderr

@@ -8,7 +8,9 @@ gives the same results as an uninterrupted one.
 
 Backends: ``local`` runs units in this process (``jobs=1``) or in a pool of ``jobs`` processes;
 ``ray`` submits the same units to a Ray cluster (``ray.init()`` joins the cluster named by
-``RAY_ADDRESS``, or starts a local one). A progress bar counts finished runs.
+``RAY_ADDRESS``, or starts a local one). A progress bar counts run-episodes (episodes summed
+over runs): units report them as they train, in this process or, through a queue, from the
+pool's workers (at most twice a second each); Ray units count when they finish.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import importlib
 import json
 import math
 import sys
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -29,8 +32,9 @@ from .spec import Experiment, experiment, select_agents
 __all__ = ["Unit", "ExperimentConfig", "plan_units", "run_experiment", "BACKENDS", "UNIT_RUNNER"]
 
 BACKENDS = ("local", "ray")
-#: the function that trains one unit: ``run_unit(unit) -> list[RunRecord]`` (imported lazily,
-#: in the worker, so the core never imports the agents or torch)
+#: the function that trains one unit: ``run_unit(unit, progress=None) -> list[RunRecord]``
+#: (imported lazily, in the worker, so the core never imports the agents or torch);
+#: ``progress``, when given, is called with each increment of the unit's finished run-episodes
 UNIT_RUNNER = "agents.experiments:run_unit"
 
 
@@ -108,13 +112,39 @@ def _resolve_runner(path: str) -> Callable[[Unit], list[RunRecord]]:
         raise ConfigError(f"cannot load the unit runner {path!r}: {err}") from None
 
 
-def execute_unit(unit: Unit, runner_path: str = UNIT_RUNNER) -> list[RunRecord]:
+def execute_unit(unit: Unit, runner_path: str = UNIT_RUNNER,
+                 progress: Callable[[int], None] | None = None) -> list[RunRecord]:
     """Train one unit (in whatever process this is called) and return its records."""
-    records = _resolve_runner(runner_path)(unit)
+    runner = _resolve_runner(runner_path)
+    records = runner(unit) if progress is None else runner(unit, progress=progress)
     got = sorted(r.run for r in records)
     if got != sorted(unit.runs) or any(r.episodes != unit.episodes for r in records):
         raise ConfigError(f"unit runner returned runs {got} for {list(unit.runs)}")
     return records
+
+
+class _QueueReporter:
+    """A unit's progress callback in a worker process: increments go to the parent's queue,
+    gathered so that a unit sends at most one message per ``interval`` seconds."""
+
+    def __init__(self, queue, unit_index: int, interval: float = 0.5) -> None:
+        self.queue = queue
+        self.unit_index = unit_index
+        self.interval = interval
+        self._pending = 0
+        self._sent_at = 0.0
+
+    def __call__(self, n: int) -> None:
+        self._pending += n
+        now = time.monotonic()
+        if now - self._sent_at >= self.interval:
+            self.queue.put((self.unit_index, self._pending))
+            self._pending = 0
+            self._sent_at = now
+
+
+def _execute_reporting(unit: Unit, runner_path: str, queue, unit_index: int) -> list[RunRecord]:
+    return execute_unit(unit, runner_path, _QueueReporter(queue, unit_index))
 
 
 def _pending(out: Path, keys: Sequence[str], runs: int, episodes: int, seed: int
@@ -165,45 +195,71 @@ def run_experiment(config: ExperimentConfig) -> dict[str, list[RunRecord]]:
                           "seed": config.seed})
     todo = _pending(out, keys, runs, episodes, config.seed)
     units = plan_units(exp, keys, runs, episodes, config.seed, config.jobs, config.chunk, todo)
-    total = sum(len(u.runs) for u in units)
     show = sys.stderr.isatty() if config.progress is None else config.progress
     from tqdm.auto import tqdm
 
-    with tqdm(total=total, desc=f"{exp.name}", unit="run", disable=not show or total == 0) as bar:
-        def done(records: list[RunRecord]) -> None:
+    sizes = [len(u.runs) * u.episodes for u in units]
+    shown = [0] * len(units)
+    with tqdm(total=sum(sizes), desc=f"{exp.name}", unit="episode",
+              disable=not show or not units) as bar:
+        def advance(index: int, n: int) -> None:
+            n = min(n, sizes[index] - shown[index])  # a unit never counts past its size
+            if n > 0:
+                shown[index] += n
+                bar.update(n)
+
+        def done(index: int, records: list[RunRecord]) -> None:
             for record in records:
                 save_run(out, record)
-            bar.update(len(records))
+            advance(index, sizes[index])
             if records:
-                bar.set_postfix_str(records[0].key)
+                bar.set_postfix_str(f"{records[0].key} done")
 
         if config.backend == "ray":
             _run_ray(units, config, done)
         elif config.jobs == 1 or len(units) <= 1:
-            for unit in units:
-                done(execute_unit(unit, config.unit_runner))
+            for index, unit in enumerate(units):
+                report = (lambda n, index=index: advance(index, n)) if show else None
+                done(index, execute_unit(unit, config.unit_runner, report))
         else:
-            _run_pool(units, config, done)
+            _run_pool(units, config, done, advance if show else None)
     return {key: [load_run(run_path(out, key, run)) for run in range(runs)] for key in keys}
 
 
-def _run_pool(units: list[Unit], config: ExperimentConfig, done) -> None:
+def _run_pool(units: list[Unit], config: ExperimentConfig, done, advance) -> None:
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")  # no fork: torch and threads do not mix with it
+    manager = context.Manager() if advance is not None else None
+    queue = manager.Queue() if manager is not None else None
     pool = ProcessPoolExecutor(max_workers=config.jobs, mp_context=context)
+
+    def drain() -> None:
+        while queue is not None and not queue.empty():
+            advance(*queue.get_nowait())
+
     try:
-        futures = {pool.submit(execute_unit, unit, config.unit_runner) for unit in units}
-        while futures:
-            finished, futures = wait(futures, return_when=FIRST_COMPLETED)
+        if queue is None:
+            futures = {pool.submit(execute_unit, unit, config.unit_runner): index
+                       for index, unit in enumerate(units)}
+        else:
+            futures = {pool.submit(_execute_reporting, unit, config.unit_runner, queue, index):
+                       index for index, unit in enumerate(units)}
+        pending = set(futures)
+        while pending:
+            finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            drain()
             for future in finished:
-                done(future.result())
+                done(futures[future], future.result())
     except BaseException:
         # fail fast: drop the queued units instead of finishing them before reporting
         pool.shutdown(wait=False, cancel_futures=True)
         for process in list((getattr(pool, "_processes", None) or {}).values()):
             process.terminate()
         raise
+    finally:
+        if manager is not None:
+            manager.shutdown()
     pool.shutdown(wait=True)
 
 
@@ -218,11 +274,12 @@ def _run_ray(units: list[Unit], config: ExperimentConfig, done) -> None:
                  ignore_reinit_error=True)
     try:
         remote = ray.remote(execute_unit)
-        pending = [remote.remote(unit, config.unit_runner) for unit in units]
+        refs = {remote.remote(unit, config.unit_runner): index for index, unit in enumerate(units)}
+        pending = list(refs)
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
             for ref in ready:
-                done(ray.get(ref))
+                done(refs[ref], ray.get(ref))
     finally:
         if started_here:
             ray.shutdown()
