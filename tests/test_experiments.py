@@ -151,3 +151,21 @@ def test_the_progress_bar_of_a_pool_counts_every_episode(tmp_path):
                              "--out", str(tmp_path)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert "24/24" in result.stderr and "episode" in result.stderr
+
+
+def test_long_experiments_plot_moving_averages(tmp_path):
+    import numpy as np
+
+    from rdr_advice.experiments import experiment
+    from rdr_advice.experiments.outputs import moving_average, smoothing_window, write_outputs
+    from rdr_advice.experiments.records import RunRecord
+
+    assert smoothing_window(30) == 1 and smoothing_window(500) == 10
+    assert moving_average(np.array([1.0, 2.0, 3.0, 6.0]), 2).tolist() == [1.5, 2.5, 4.5]
+    rng = np.random.default_rng(0)
+    records = {key: [RunRecord.from_arrays(key, 0, 0, rng.integers(100, 300, 200),
+                                           rng.normal(0, 100, 200), np.zeros(200, dtype=int))]
+               for key in ("dqn", "npi-r")}
+    write_outputs(experiment("robot"), records, tmp_path, runs=1, episodes=200, seed=0)
+    for png in ("steps_per_episode.png", "reward_per_episode.png", "interactions.png"):
+        assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")

@@ -27,7 +27,7 @@ from .paper import TABLE5, TABLE6, TABLE7
 from .records import RunRecord
 from .spec import Experiment
 
-__all__ = ["summarise", "write_outputs"]
+__all__ = ["summarise", "write_outputs", "moving_average", "smoothing_window"]
 
 
 def _round(values: np.ndarray) -> list[float]:
@@ -85,6 +85,8 @@ def _plots(exp: Experiment, summary: dict, out: Path) -> list[Path]:
     if not groups:
         groups = {"all agents": [k for k in agents if k != exp.reference]}
     ref = agents.get(exp.reference)
+    window = smoothing_window(summary["episodes"])
+    smoothed = f"; lines: moving average over {window} episodes" if window > 1 else ""
     for metric, label, std_key in (("steps_per_episode", "steps per episode", "steps_per_episode_std"),
                                    ("reward_per_episode", "reward per episode", "reward_per_episode_std")):
         n = len(groups)
@@ -98,7 +100,13 @@ def _plots(exp: Experiment, summary: dict, out: Path) -> list[Path]:
                 std = np.array(agents[key][std_key])
                 x = np.arange(1, len(mean) + 1)
                 style = dict(color="0.3", linestyle="--") if key == exp.reference else {}
-                ax.plot(x, mean, label=key.upper(), linewidth=1.2, **style)
+                if window > 1:  # the per-episode means faintly, their moving average on top
+                    line, = ax.plot(x, mean, linewidth=0.5, alpha=0.35, **style)
+                    style = {**style, "color": line.get_color()}
+                    ax.plot(x[window - 1:], moving_average(mean, window), label=key.upper(),
+                            linewidth=1.4, **style)
+                else:
+                    ax.plot(x, mean, label=key.upper(), linewidth=1.2, **style)
                 ax.fill_between(x, mean - std, mean + std, alpha=0.15, color=style.get("color"))
             ax.set_title(title)
             ax.set_xlabel("episode")
@@ -107,7 +115,8 @@ def _plots(exp: Experiment, summary: dict, out: Path) -> list[Path]:
             ax.legend(fontsize=8)
         for ax in list(axes.flat)[n:]:
             ax.set_visible(False)
-        fig.suptitle(f"{exp.name}: {label} (mean and one std over {summary['runs']} runs)")
+        fig.suptitle(f"{exp.name}: {label} (mean and one std over {summary['runs']} "
+                     f"runs{smoothed})")
         fig.tight_layout()
         path = out / f"{metric.split('_per_')[0]}_per_episode.png"
         written.append(_save_figure(fig, path))
@@ -125,6 +134,17 @@ def _plots(exp: Experiment, summary: dict, out: Path) -> list[Path]:
     written.append(_save_figure(fig, out / "interactions.png"))
     plt.close(fig)
     return written
+
+
+def smoothing_window(episodes: int) -> int:
+    """Episodes per moving average in the plots: a fiftieth of the episodes (1: none)."""
+    return max(1, int(episodes) // 50)
+
+
+def moving_average(values: np.ndarray, window: int) -> np.ndarray:
+    """The means of every ``window`` consecutive values (``len - window + 1`` of them)."""
+    sums = np.cumsum(np.concatenate([[0.0], values]))
+    return (sums[window:] - sums[:-window]) / window
 
 
 def _save_figure(fig, path: Path) -> Path:
