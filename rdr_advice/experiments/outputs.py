@@ -115,8 +115,8 @@ def _plots(exp: Experiment, summary: dict, out: Path) -> list[Path]:
             ax.legend(fontsize=8)
         for ax in list(axes.flat)[n:]:
             ax.set_visible(False)
-        fig.suptitle(f"{exp.name}: {label} (mean and one std over {summary['runs']} "
-                     f"runs{smoothed})")
+        fig.suptitle(f"{exp.name}: {label}\n(mean and one std over {summary['runs']} "
+                     f"runs{smoothed})", fontsize=10)
         fig.tight_layout()
         path = out / f"{metric.split('_per_')[0]}_per_episode.png"
         written.append(_save_figure(fig, path))
