@@ -390,7 +390,9 @@ class DQNAgent:
         whose ``q`` is empty: the values live in the network). Training can continue with
         another call; this agent's first call resets the environment with the run's seed.
         ``progress``: ``True`` shows a tqdm bar of episodes; a callable is called with each
-        finished episode's increment instead (:mod:`agents.progress`)."""
+        finished episode's increment instead (:mod:`agents.progress`). A ``KeyboardInterrupt``
+        (or a subclass, e.g. a person quitting the trainer) raised while training leaves with
+        the finished episodes' result as its ``result`` attribute."""
         if not _is_int(episodes) or episodes < 1:
             raise ConfigError(f"episodes must be a positive int, got {episodes!r}")
         episodes = int(episodes)
@@ -414,6 +416,16 @@ class DQNAgent:
         replay.begin(obs)
         learning_starts, train_every = cfg.learning_starts, cfg.train_every
         target_every = cfg.target_update_every
+        episodes_done = 0
+
+        def finish(done: int) -> TrainingResult:
+            return TrainingResult((self.run,), steps_out[:, :done], rewards_out[:, :done],
+                                  inter_out[:, :done], reuse_out[:, :done], np.zeros((1, 0, A)),
+                                  log, info={"config": asdict(cfg), "ppr": asdict(ppr.config),
+                                             "advice_type": INFORMATIVE, "seed": self.seed,
+                                             "device": str(self.device),
+                                             "updates": self.updates, "agent_steps": self.steps})
+
         try:
             for episode in range(episodes):
                 ep_steps = ep_inter = ep_reuse = 0
@@ -479,21 +491,21 @@ class DQNAgent:
                 inter_out[0, episode] = ep_inter
                 reuse_out[0, episode] = ep_reuse
                 self.episodes += 1
+                episodes_done = episode + 1
                 ppr.end_episode(one_run)
                 if bar is not None:
                     bar.update(1)
                 if episode + 1 < episodes:
                     obs, info = env.reset()
                     replay.begin(obs)
+        except KeyboardInterrupt as stop:
+            # a stop from outside (Ctrl-C, a person quitting the trainer) keeps what finished
+            stop.result = finish(done=episodes_done)
+            raise
         finally:
             if bar is not None:
                 bar.close()
-        return TrainingResult((self.run,), steps_out, rewards_out, inter_out, reuse_out,
-                              np.zeros((1, 0, A)), log,
-                              info={"config": asdict(cfg), "ppr": asdict(ppr.config),
-                                    "advice_type": INFORMATIVE, "seed": self.seed,
-                                    "device": str(self.device), "updates": self.updates,
-                                    "agent_steps": self.steps})
+        return finish(done=episodes)
 
     # -- checkpoints ---------------------------------------------------------------------
     def state_dict(self) -> dict:

@@ -50,6 +50,7 @@ from rdr_advice.advice import (EVALUATIVE, INFORMATIVE, AdviceModel, NoAdvice, R
                                States, StateEncoder, check_advice_type)
 from rdr_advice.advice.base import count_true
 from rdr_advice.errors import ConfigError
+from rdr_advice.store import atomic_write_text
 from rdr_advice.ppr import PPR, PPRConfig
 from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
                               Query, User)
@@ -162,19 +163,20 @@ class TrainingResult:
                 "interactions": self.interactions[i], "reuses": self.reuses[i]}
 
     def write_csv(self, path) -> None:
-        """Per-episode rows: ``run,episode,steps,reward,interactions,reuses``."""
-        with open(path, "w", encoding="utf-8", newline="") as out:
-            out.write("run,episode,steps,reward,interactions,reuses\n")
-            for i, run in enumerate(self.runs):
-                for e in range(int(self.episodes_done[i])):
-                    out.write(f"{run},{e},{int(self.steps[i, e])},{_num(self.rewards[i, e])},"
-                              f"{int(self.interactions[i, e])},{int(self.reuses[i, e])}\n")
+        """Per-episode rows: ``run,episode,steps,reward,interactions,reuses`` (written
+        atomically)."""
+        lines = ["run,episode,steps,reward,interactions,reuses\n"]
+        for i, run in enumerate(self.runs):
+            for e in range(int(self.episodes_done[i])):
+                lines.append(f"{run},{e},{int(self.steps[i, e])},{_num(self.rewards[i, e])},"
+                             f"{int(self.interactions[i, e])},{int(self.reuses[i, e])}\n")
+        atomic_write_text(path, "".join(lines))
 
     def write_jsonl(self, path) -> None:
-        """The interaction log, one JSON object per line (empty when logging was off)."""
-        with open(path, "w", encoding="utf-8") as out:
-            for record in self.interaction_log or ():
-                out.write(json.dumps(record, sort_keys=True) + "\n")
+        """The interaction log, one JSON object per line (empty when logging was off; written
+        atomically)."""
+        atomic_write_text(path, "".join(json.dumps(record, sort_keys=True) + "\n"
+                                        for record in self.interaction_log or ()))
 
 
 def _num(x: float) -> str:
@@ -298,7 +300,10 @@ class TabularAgent:
         With ``steps`` every run takes exactly that many steps (no run waits for another) and
         the episodes each run completed are recorded (``TrainingResult.episodes_done``).
         ``progress``: ``True`` shows a tqdm bar (episodes of the slowest run, or steps); a
-        callable is called with each increment instead (:mod:`agents.progress`).
+        callable is called with each increment instead (:mod:`agents.progress`). A
+        ``KeyboardInterrupt`` (or a subclass, e.g. a person quitting the trainer) raised while
+        training leaves with the finished episodes' result as its ``result`` attribute (the
+        columns past a run's last finished episode hold -1, nan for rewards).
         """
         if (episodes is None) == (steps is None):
             raise ConfigError("train() needs exactly one of episodes= and steps=")
@@ -369,6 +374,26 @@ class TabularAgent:
         reuse_code = np.full(R, SOURCE_REUSE, dtype=np.int64)
         answer = None
         source = states = ep_steps = None
+
+        def finish(partial: bool) -> TrainingResult:
+            # the per-episode table from the recorded episode ends; ``partial``: the columns
+            # past a run's last finished episode hold -1 (nan for rewards)
+            width = int(done_eps.max(initial=0)) if partial else episodes
+            recorded = np.minimum(done_eps, width)
+            out = _episode_table(R, width, ended_rows, ended_at, ended_inter, ended_reuse,
+                                 ended_return if constant_reward is None else None,
+                                 constant_reward)
+            if partial:
+                missing = np.arange(width)[None, :] >= recorded[:, None]
+                out["steps"][missing] = -1
+                out["interactions"][missing] = -1
+                out["reuses"][missing] = -1
+                out["rewards"][missing] = np.nan
+            return TrainingResult(self.runs, out["steps"], out["rewards"], out["interactions"],
+                                  out["reuses"], self.q.copy(), log, episodes_done=recorded,
+                                  info={"config": asdict(cfg), "ppr": asdict(ppr.config),
+                                        "advice_type": self.advice_type, "seed": self.seed,
+                                        "batch_steps": batch_steps + t})
 
         raw = env.reset()
         key = disc(raw)
@@ -497,27 +522,21 @@ class TabularAgent:
                         shown = taken
                     if taken >= step_budget:
                         break
-        finally:
+        except KeyboardInterrupt as stop:
+            # a stop from outside (Ctrl-C, a person quitting the trainer) keeps what finished
+            stop.result = finish(partial=True)
             if bar is not None:
-                reached = int(done_eps.min()) if not by_steps else batch_steps + t
-                bar.update(max(0, min(reached, budget) - shown))
                 bar.close()
-        width = episodes if not by_steps else int(done_eps.max(initial=0))
-        recorded = np.minimum(done_eps, width)
-        out = _episode_table(R, width, ended_rows, ended_at, ended_inter, ended_reuse,
-                             ended_return if constant_reward is None else None,
-                             constant_reward)
-        if by_steps:
-            missing = np.arange(width)[None, :] >= recorded[:, None]
-            out["steps"][missing] = -1
-            out["interactions"][missing] = -1
-            out["reuses"][missing] = -1
-            out["rewards"][missing] = np.nan
-        return TrainingResult(self.runs, out["steps"], out["rewards"], out["interactions"],
-                              out["reuses"], self.q.copy(), log, episodes_done=recorded,
-                              info={"config": asdict(cfg), "ppr": asdict(ppr.config),
-                                    "advice_type": self.advice_type, "seed": self.seed,
-                                    "batch_steps": batch_steps + t})
+            raise
+        except BaseException:
+            if bar is not None:
+                bar.close()
+            raise
+        if bar is not None:
+            reached = int(done_eps.min()) if not by_steps else batch_steps + t
+            bar.update(max(0, min(reached, budget) - shown))
+            bar.close()
+        return finish(partial=by_steps)
 
     def _evaluate(self, states, action, source, reward, ppr_u, answer, t, done_eps, ep_steps,
                   names, log, active, all_active, ep_inter, ep_reuse, constant_reward):

@@ -261,3 +261,24 @@ def test_recorded_rewards_are_the_environments_not_the_shaped_ones():
     assert np.array_equal(result.rewards, -result.steps.astype(float))
     car = agent("pe-o", runs=2, env=CAR).train(2)  # the car's reward varies: summed step by step
     assert np.isfinite(car.rewards).all() and (car.rewards != 0).any()
+
+
+def test_an_interrupted_training_keeps_the_episodes_that_finished():
+    def stop_at(total):
+        seen = []
+
+        def progress(n):
+            seen.append(n)
+            if sum(seen) >= total:
+                raise KeyboardInterrupt
+        return progress
+
+    agent = build_tabular_agent(MC, resolve_agent("pi-r"), seed=3, runs=2)
+    with pytest.raises(KeyboardInterrupt) as stopped:
+        agent.train(50, progress=stop_at(3))
+    result = stopped.value.result
+    assert (result.episodes_done >= 3).all() and result.steps.shape[1] == result.episodes_done.max()
+    whole = build_tabular_agent(MC, resolve_agent("pi-r"), seed=3, runs=2).train(3)
+    assert np.array_equal(result.steps[:, :3], whole.steps)
+    for i, done in enumerate(result.episodes_done):
+        assert (result.steps[i, done:] == -1).all() and np.isnan(result.rewards[i, done:]).all()

@@ -348,3 +348,17 @@ def test_building_an_agent_leaves_torchs_global_generator_alone():
     torch.manual_seed(123)
     build_robot_agent("dqn", seed=0, config=RobotConfig(dqn=TINY))
     assert torch.equal(torch.rand(3), expected)
+
+
+def test_an_interrupted_robot_run_keeps_the_episodes_that_finished():
+    def stop_after_one(n):
+        raise KeyboardInterrupt
+
+    agent = build_robot_agent("npi-r", seed=4, run=0, config=TINY_ROBOT)
+    with pytest.raises(KeyboardInterrupt) as stopped:
+        agent.train(5, progress=stop_after_one)
+    agent.env.close()
+    result = stopped.value.result
+    steps, reward, interactions = run_robot("npi-r", seed=4, run=0, episodes=1, config=TINY_ROBOT)
+    assert result.steps.tolist() == [steps.tolist()]
+    assert result.interactions.tolist() == [interactions.tolist()]

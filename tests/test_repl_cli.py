@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -194,8 +195,10 @@ def test_interactive_training_pauses_takes_rules_and_trains_to_the_end(tmp_path)
 
 
 def test_ctrl_c_pauses_training_at_once_and_quit_stops_it(tmp_path):
-    child, path = train(tmp_path, "--pause", "never", episodes=100000)
+    out = tmp_path / "out"
+    child, path = train(tmp_path, "--pause", "never", "--out", str(out), episodes=100000)
     child.expect_exact("Ctrl-C pauses")
+    time.sleep(2.0)  # let a few episodes finish first
     child.sendcontrol("c")
     child.expect_exact(PROMPT)
     assert "paused: Ctrl-C" in child.before
@@ -206,6 +209,13 @@ def test_ctrl_c_pauses_training_at_once_and_quit_stops_it(tmp_path):
     child.close()
     assert child.exitstatus == 0
     assert [r.name for r in rdr_advice.load(path).rules] == ["left"]
+    # the episodes that finished before the stop are written as after a whole run
+    config = json.loads((out / "config.json").read_text())
+    assert config["stopped"] is True and config["episodes_done"] >= 1
+    rows = (out / "episodes.csv").read_text().splitlines()
+    assert rows[0] == "run,episode,steps,reward,interactions,reuses"
+    assert len(rows) == config["episodes_done"] + 1
+    assert all(int(row.split(",")[2]) > 0 for row in rows[1:])
 
 
 def test_a_kill_during_interactive_training_keeps_every_accepted_rule(tmp_path):

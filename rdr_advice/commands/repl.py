@@ -169,12 +169,10 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
     Rules reach agents that keep them (``rule``, ``broad``); the other assisted agents (and the
     domestic robot's DQN, ``non-persistent`` or ``bpa``) take one-off advice (``advise
     ACTION``) only. On the robot each pause saves the rendered frame as a PNG. ``quit`` at the
-    prompt stops training (exit 0; the rule file holds every accepted change; a stopped run
-    writes no per-episode results).
+    prompt stops training (exit 0; the rule file holds every accepted change, and with
+    ``--out`` the episodes that finished are written as after a whole run).
     """
-    import json
     import sys
-    from pathlib import Path
 
     from ..agent_names import resolve_agent
     from ..errors import ConfigError
@@ -237,30 +235,48 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
         where = (f" at episode {stop.episode}, step {stop.step}"
                  if stop.episode is not None else "")
         print(f"training stopped by the trainer{where}")
+        result = getattr(stop, "result", None)  # the episodes that finished before the stop
+        if result is not None:
+            _report_training(args, spec, env_id, rules, result, human, stopped=True)
+        print(session.farewell())
         return 0
     finally:
         human.close()
         env.close()
-    steps = ", ".join(str(int(n)) for n in result.steps[0])
-    print(f"trained {args.agent} on {env_id}: {result.steps.shape[1]} episode(s) of {steps} "
-          f"steps; {int(result.interactions.sum())} interaction(s) in {human.pauses_taken} "
-          f"pause(s)")
-    out = getattr(args, "out", None)
-    if out:
-        folder = Path(out)
-        folder.mkdir(parents=True, exist_ok=True)
-        result.write_csv(folder / "episodes.csv")
-        result.write_jsonl(folder / "interactions.jsonl")
-        config = {"env": env_id, "agent": args.agent, "interactive": True, "rules": rules,
-                  "spec": {"kind": spec.kind, "user": "person", "advice": spec.advice},
-                  "episodes": args.episodes, "runs": 1, "seed": args.seed,
-                  "q_learning": result.info.get("config"), "ppr": result.info.get("ppr")}
-        with open(folder / "config.json", "w", encoding="utf-8") as handle:
-            json.dump(config, handle, indent=2, sort_keys=True, default=str)
-            handle.write("\n")
-        print(f"wrote {folder}")
+    _report_training(args, spec, env_id, rules, result, human, stopped=False)
     print(session.farewell())
     return 0
+
+
+def _report_training(args, spec, env_id, rules, result, human, *, stopped: bool) -> None:
+    """Print what was trained and, with ``--out``, write its per-episode results (the episodes
+    that finished, when the trainer stopped early)."""
+    import json
+    from pathlib import Path
+
+    from ..store import atomic_write_text
+
+    done = int(result.episodes_done[0]) if result.episodes_done is not None else result.steps.shape[1]
+    steps = ", ".join(str(int(n)) for n in result.steps[0][:done])
+    print(f"{'finished' if stopped else 'trained'} {args.agent} on {env_id}: {done} episode(s)"
+          f"{' of ' + steps + ' steps' if done else ''}; "
+          f"{int(result.interactions[0][:done].sum())} interaction(s) in "
+          f"{human.pauses_taken} pause(s)")
+    out = getattr(args, "out", None)
+    if not out:
+        return
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    result.write_csv(folder / "episodes.csv")
+    result.write_jsonl(folder / "interactions.jsonl")
+    config = {"env": env_id, "agent": args.agent, "interactive": True, "rules": rules,
+              "spec": {"kind": spec.kind, "user": "person", "advice": spec.advice},
+              "episodes": args.episodes, "episodes_done": done, "stopped": stopped,
+              "runs": 1, "seed": args.seed,
+              "q_learning": result.info.get("config"), "ppr": result.info.get("ppr")}
+    atomic_write_text(folder / "config.json",
+                      json.dumps(config, indent=2, sort_keys=True, default=str) + "\n")
+    print(f"wrote {folder}")
 
 
 def _episode_limit(env_id: str) -> int:
