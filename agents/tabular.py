@@ -523,8 +523,13 @@ class TabularAgent:
                     if taken >= step_budget:
                         break
         except KeyboardInterrupt as stop:
-            # a stop from outside (Ctrl-C, a person quitting the trainer) keeps what finished
-            stop.result = finish(partial=True)
+            # a stop from outside (Ctrl-C, a person quitting the trainer) keeps what finished;
+            # a signal that landed between two records of an episode end may leave them
+            # unequal, and then there is no result rather than a second error
+            try:
+                stop.result = finish(partial=True)
+            except Exception:
+                stop.result = None
             if bar is not None:
                 bar.close()
             raise
