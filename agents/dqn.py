@@ -769,13 +769,34 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
     if overrides:
         config = replace(config, **overrides)
     parts = []
-    for run in runs:
-        agent = build_robot_agent(key, seed=seed, run=run, config=config,
-                                  log_interactions=log_interactions)
-        try:
-            parts.append(agent.train(episodes, progress=progress))
-        finally:
-            agent.env.close()
+    try:
+        for run in runs:
+            agent = build_robot_agent(key, seed=seed, run=run, config=config,
+                                      log_interactions=log_interactions)
+            try:
+                parts.append(agent.train(episodes, progress=progress))
+            finally:
+                agent.env.close()
+    except KeyboardInterrupt as stop:
+        # the finished runs and the interrupted run's finished episodes, as one result
+        partial = getattr(stop, "result", None)
+        done = parts + ([partial] if partial is not None else [])
+        stop.result = (_gather_runs(runs[:len(done)], done, episodes, log_interactions)
+                       if done else None)
+        raise
+    return _gather_runs(runs, parts, episodes, log_interactions)
+
+
+def _gather_runs(runs, parts, episodes: int, log_interactions: bool) -> TrainingResult:
+    """One :class:`TrainingResult` of one-run results, rows in run order; a run with fewer
+    than ``episodes`` episodes (stopped early) is padded with -1 (nan for rewards)."""
+    def padded(values, fill, dtype):
+        out = np.full((len(parts), episodes), fill, dtype=dtype)
+        for i, part in enumerate(parts):
+            row = getattr(part, values)[0]
+            out[i, :row.shape[0]] = row
+        return out
+
     first = parts[0]
     log = None
     if log_interactions:
@@ -783,8 +804,9 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
     info = dict(first.info)
     info["updates"] = [part.info["updates"] for part in parts]
     info["agent_steps"] = [part.info["agent_steps"] for part in parts]
-    return TrainingResult(runs, np.concatenate([p.steps for p in parts]),
-                          np.concatenate([p.rewards for p in parts]),
-                          np.concatenate([p.interactions for p in parts]),
-                          np.concatenate([p.reuses for p in parts]),
-                          np.concatenate([p.q for p in parts]), log, info=info)
+    done = np.array([part.steps.shape[1] for part in parts], dtype=np.int64)
+    return TrainingResult(tuple(runs), padded("steps", -1, np.int64),
+                          padded("rewards", np.nan, np.float64),
+                          padded("interactions", -1, np.int64), padded("reuses", -1, np.int64),
+                          np.concatenate([p.q for p in parts]), log, episodes_done=done,
+                          info=info)

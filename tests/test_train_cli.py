@@ -97,3 +97,30 @@ def test_every_short_name_resolves_to_a_valid_agent():
 def test_train_shows_a_progress_bar_when_asked(capsys):
     assert main(["train", "--env", MC, "--agent", "uql", "--episodes", "2", "--progress"]) == 0
     assert "training" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("env, agent, wait", [("rdr_advice/MountainCar-v0", "pi-r", 5.0),
+                                              ("rdr_advice/DomesticRobot-v0", "npi-r", 25.0)])
+def test_ctrl_c_keeps_the_episodes_that_finished(tmp_path, env, agent, wait):
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cli = os.path.join(os.path.dirname(sys.executable), "rdr-advice")
+    out = tmp_path / "out"
+    child = subprocess.Popen([cli, "train", "--env", env, "--agent", agent, "--episodes",
+                              "100000", "--seed", "0", "--out", str(out), "--no-progress"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=dict(os.environ, SDL_VIDEODRIVER="dummy"))
+    time.sleep(wait)
+    child.send_signal(signal.SIGINT)
+    _, err = child.communicate(timeout=120)
+    assert child.returncode == 130, err
+    assert "stopped: wrote the finished episodes" in err and "Traceback" not in err
+    config = json.loads((out / "config.json").read_text())
+    assert config["stopped"] is True and config["episodes_done"][0] >= 1
+    rows = (out / "episodes.csv").read_text().splitlines()
+    assert len(rows) == config["episodes_done"][0] + 1

@@ -16,7 +16,9 @@ optimistic accuracy and availability unless ``--accuracy`` / ``--availability`` 
 With ``--out DIR`` it writes ``episodes.csv`` (``run,episode,steps,reward,interactions,reuses``),
 ``interactions.jsonl`` (one JSON object per interaction: run, episode, step, state features,
 intended action, advice, source and the handed-over rule) and ``config.json`` (what was run).
-It prints a one-line summary. Bad option values are reported as errors (exit 2).
+It prints a one-line summary. Bad option values are reported as errors (exit 2). Stopped by
+Ctrl-C it exits 130; with ``--out`` it first writes the episodes that finished (``config.json``
+then says ``"stopped": true`` and each run's ``"episodes_done"``).
 
 On ``rdr_advice/DomesticRobot-v0`` the agent is the DQN of :mod:`agents.dqn` (``uql`` is the
 unassisted DQN; ``non-persistent`` and ``bpa`` take the planner user), its runs trained one
@@ -138,25 +140,32 @@ def run(args: argparse.Namespace) -> int:
     if args.rules is not None and not os.path.isfile(args.rules):
         raise ConfigError(f"--rules: no such file {args.rules!r}")
 
-    if args.env == ROBOT_ENV:  # the DQN (uql means the unassisted DQN here)
-        from agents.dqn import train_robot  # heavy: torch
+    progress = args.progress if args.progress is not None else sys.stdout.isatty()
+    try:
+        if args.env == ROBOT_ENV:  # the DQN (uql means the unassisted DQN here)
+            from agents.dqn import train_robot  # heavy: torch
 
-        progress = args.progress if args.progress is not None else sys.stdout.isatty()
-        result = train_robot(spec, seed=args.seed, runs=runs, episodes=episodes,
-                             ppr=ppr, accuracy=accuracy,
-                             availability=availability, rules_path=args.rules,
-                             log_interactions=args.interaction_log, progress=progress)
-    else:
-        from agents.factory import build_tabular_agent  # heavy: environments, scikit-learn
+            result = train_robot(spec, seed=args.seed, runs=runs, episodes=episodes,
+                                 ppr=ppr, accuracy=accuracy,
+                                 availability=availability, rules_path=args.rules,
+                                 log_interactions=args.interaction_log, progress=progress)
+        else:
+            from agents.factory import build_tabular_agent  # heavy: environments, scikit-learn
 
-        agent = build_tabular_agent(args.env, spec, seed=args.seed, runs=runs, ppr=ppr,
-                                    accuracy=accuracy, availability=availability,
-                                    rules_path=args.rules, log_interactions=args.interaction_log)
-        progress = args.progress if args.progress is not None else sys.stdout.isatty()
-        try:
-            result = agent.train(episodes, progress=progress)
-        finally:
-            agent.env.close()
+            agent = build_tabular_agent(args.env, spec, seed=args.seed, runs=runs, ppr=ppr,
+                                        accuracy=accuracy, availability=availability,
+                                        rules_path=args.rules,
+                                        log_interactions=args.interaction_log)
+            try:
+                result = agent.train(episodes, progress=progress)
+            finally:
+                agent.env.close()
+    except KeyboardInterrupt as stop:
+        partial = getattr(stop, "result", None)  # the episodes that finished before the stop
+        if partial is not None and args.out:
+            _write(args, spec, partial, episodes, runs, accuracy, availability, stopped=True)
+            print(f"stopped: wrote the finished episodes to {args.out}", file=sys.stderr)
+        raise
 
     tail = max(1, episodes // 10)
     mean_steps = float(result.steps[:, -tail:].mean())
@@ -168,17 +177,28 @@ def run(args: argparse.Namespace) -> int:
           f"reward {mean_reward:.1f}; {interactions} interaction(s)"
           + (f"; wrote {args.out}" if args.out else ""))
     if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        result.write_csv(os.path.join(args.out, "episodes.csv"))
-        result.write_jsonl(os.path.join(args.out, "interactions.jsonl"))
-        config = {
-            "env": args.env, "agent": args.agent,
-            "spec": {"kind": spec.kind, "user": spec.user, "advice": spec.advice},
-            "episodes": episodes, "runs": runs, "seed": args.seed, "rules": args.rules,
-            "accuracy": accuracy, "availability": availability,
-            "q_learning": result.info["config"], "ppr": result.info["ppr"],
-        }
-        with open(os.path.join(args.out, "config.json"), "w", encoding="utf-8") as handle:
-            json.dump(config, handle, indent=2, sort_keys=True)
-            handle.write("\n")
+        _write(args, spec, result, episodes, runs, accuracy, availability, stopped=False)
     return 0
+
+
+def _write(args, spec, result, episodes: int, runs: int, accuracy, availability, *,
+           stopped: bool) -> None:
+    """``episodes.csv``, ``interactions.jsonl`` and ``config.json`` into ``args.out``
+    (atomically; after a stop, the episodes that finished)."""
+    from ..store import atomic_write_text
+
+    os.makedirs(args.out, exist_ok=True)
+    result.write_csv(os.path.join(args.out, "episodes.csv"))
+    result.write_jsonl(os.path.join(args.out, "interactions.jsonl"))
+    config = {
+        "env": args.env, "agent": args.agent,
+        "spec": {"kind": spec.kind, "user": spec.user, "advice": spec.advice},
+        "episodes": episodes, "runs": runs, "seed": args.seed, "rules": args.rules,
+        "accuracy": accuracy, "availability": availability,
+        "q_learning": result.info["config"], "ppr": result.info["ppr"],
+    }
+    if stopped:
+        config["stopped"] = True
+        config["episodes_done"] = [int(n) for n in result.episodes_done]
+    atomic_write_text(os.path.join(args.out, "config.json"),
+                      json.dumps(config, indent=2, sort_keys=True) + "\n")
