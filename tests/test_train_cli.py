@@ -124,3 +124,12 @@ def test_ctrl_c_keeps_the_episodes_that_finished(tmp_path, env, agent, wait):
     assert config["stopped"] is True and config["episodes_done"][0] >= 1
     rows = (out / "episodes.csv").read_text().splitlines()
     assert len(rows) == config["episodes_done"][0] + 1
+
+
+def test_pause_flags_without_interactive_are_refused(capsys):
+    code = main(["train", "--env", "rdr_advice/MountainCar-v0", "--agent", "rule-half",
+                 "--episodes", "1", "--pause", "never", "--pause-every-steps", "5",
+                 "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert "--pause, --pause-every-steps only apply with --interactive" in err

@@ -122,7 +122,7 @@ def add_interactive_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--interactive", action="store_true",
                        help="train with a person at the rdr> prompt as the user")
     group.add_argument("--pause", choices=("first-uncovered", "uncovered", "never"),
-                       default="first-uncovered",
+                       default=None,
                        help="pause at the first state of each episode that no rule covers "
                        "(default), at every uncovered state, or never (Ctrl-C still pauses)")
     group.add_argument("--pause-every-steps", type=int, default=0, metavar="N",
@@ -140,6 +140,13 @@ def add_interactive_arguments(parser: argparse.ArgumentParser) -> None:
     add_session_arguments(group)
 
 
+#: the flags that only ``--interactive`` reads, as (attribute, option)
+INTERACTIVE_ONLY = (("pause", "--pause"), ("pause_every_steps", "--pause-every-steps"),
+                    ("pause_every_episodes", "--pause-every-episodes"),
+                    ("pause_on_collision", "--pause-on-collision"),
+                    ("no_pause_at_start", "--no-pause-at-start"), ("frames", "--frames"))
+
+
 def pause_config(args: argparse.Namespace):
     """The :class:`~rdr_advice.users.human.PauseConfig` the flags ask for."""
     from ..errors import ConfigError
@@ -149,10 +156,11 @@ def pause_config(args: argparse.Namespace):
         value = getattr(args, name, 0) or 0
         if value < 0:
             raise ConfigError(f"--{name.replace('_', '-')} must be >= 0, got {value}")
-    never = args.pause == "never"
+    pause = args.pause or "first-uncovered"
+    never = pause == "never"
     return PauseConfig(start=not never and not args.no_pause_at_start,
-                       first_uncovered=args.pause == "first-uncovered",
-                       every_uncovered=args.pause == "uncovered",
+                       first_uncovered=pause == "first-uncovered",
+                       every_uncovered=pause == "uncovered",
                        every_steps=args.pause_every_steps or 0,
                        every_episodes=args.pause_every_episodes or 0,
                        on_collision=bool(args.pause_on_collision))

@@ -133,6 +133,12 @@ def run(args: argparse.Namespace) -> int:
     if args.psi is not None:
         ppr_options["psi"] = _probability("psi", args.psi)
     ppr = PPRConfig(**ppr_options)
+    from .repl import INTERACTIVE_ONLY
+
+    given = [option for name, option in INTERACTIVE_ONLY if getattr(args, name, None)]
+    if given and not args.interactive:
+        raise ConfigError(f"{', '.join(given)} only apply with --interactive (a person at the "
+                          "rdr> prompt); add --interactive or drop them")
     if args.interactive:  # a person at the rdr> prompt is the user (see commands/repl.py)
         from .repl import run_interactive_training
 
