@@ -70,6 +70,7 @@ import torch.nn.functional as F
 from rdr_advice.advice import (INFORMATIVE, AdviceModel, KMeansAdvice, NoAdvice,
                                OnlineClusterAdvice, States)
 from rdr_advice.agent_names import PRESET_NAMES, AgentSpec, resolve_agent, short_name
+from rdr_advice.checks import is_int, is_number
 from rdr_advice.errors import ConfigError, did_you_mean
 from rdr_advice.ppr import PPR, PPRConfig
 from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE, Query, StateUser,
@@ -94,14 +95,6 @@ DEVICES = ("auto", "cpu", "cuda")
 LOSSES = ("huber", "mse")
 CHECKPOINT_FORMAT = "rdr-advice-dqn"
 CHECKPOINT_VERSION = 1
-
-
-def _is_int(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
 @dataclass(frozen=True)
@@ -164,33 +157,33 @@ class DQNConfig:
             raise ConfigError(f"device must be one of {', '.join(DEVICES)}, got {self.device!r}")
         for name in ("gamma", "epsilon_start", "epsilon_end"):
             value = getattr(self, name)
-            if not _is_number(value) or not 0.0 <= value <= 1.0:
+            if not is_number(value) or not 0.0 <= value <= 1.0:
                 raise ConfigError(f"DQN {name} must be a number in [0, 1], got {value!r}")
         for name in ("learning_rate", "reward_scale"):
             value = getattr(self, name)
-            if not _is_number(value) or not math.isfinite(value) or value <= 0:
+            if not is_number(value) or not math.isfinite(value) or value <= 0:
                 raise ConfigError(f"DQN {name} must be a positive number, got {value!r}")
         for name in ("batch_size", "train_every", "target_update_every", "epsilon_decay_steps"):
             value = getattr(self, name)
-            if not _is_int(value) or value < 1:
+            if not is_int(value) or value < 1:
                 raise ConfigError(f"DQN {name} must be a positive int, got {value!r}")
-        if not _is_int(self.buffer_size) or self.buffer_size < 2:
+        if not is_int(self.buffer_size) or self.buffer_size < 2:
             raise ConfigError(f"DQN buffer_size must be an int of at least 2, got "
                               f"{self.buffer_size!r}")
-        if not _is_int(self.learning_starts) or self.learning_starts < 0:
+        if not is_int(self.learning_starts) or self.learning_starts < 0:
             raise ConfigError(f"DQN learning_starts must be an int >= 0, got "
                               f"{self.learning_starts!r}")
-        if self.max_grad_norm is not None and (not _is_number(self.max_grad_norm)
+        if self.max_grad_norm is not None and (not is_number(self.max_grad_norm)
                                                or not self.max_grad_norm > 0):
             raise ConfigError(f"max_grad_norm must be a positive number or None, got "
                               f"{self.max_grad_norm!r}")
         if not isinstance(self.double_q, bool):
             raise ConfigError(f"double_q must be True or False, got {self.double_q!r}")
-        if self.max_episode_steps is not None and (not _is_int(self.max_episode_steps)
+        if self.max_episode_steps is not None and (not is_int(self.max_episode_steps)
                                                    or self.max_episode_steps < 1):
             raise ConfigError(f"max_episode_steps must be a positive int or None, got "
                               f"{self.max_episode_steps!r}")
-        if self.num_threads is not None and (not _is_int(self.num_threads)
+        if self.num_threads is not None and (not is_int(self.num_threads)
                                              or self.num_threads < 1):
             raise ConfigError(f"num_threads must be a positive int or None, got "
                               f"{self.num_threads!r}")
@@ -227,7 +220,7 @@ def image_features(frames: np.ndarray, downsample: int = 4) -> np.ndarray:
         raise ConfigError(f"image_features needs (n, H, W, 3) frames, got shape {frames.shape}")
     n, h, w, _ = frames.shape
     d = downsample
-    if not _is_int(d) or d < 1 or h % d or w % d:
+    if not is_int(d) or d < 1 or h % d or w % d:
         raise ConfigError(f"downsample must be a positive int dividing {h} x {w}, got {d!r}")
     gray = frames.reshape(-1, 3) @ _GRAY
     pooled = gray.reshape(n, h // d, d, w // d, d).sum(axis=(2, 4), dtype=np.float64)
@@ -256,7 +249,7 @@ class DQNAgent:
         if not isinstance(self.config, DQNConfig):
             raise ConfigError(f"config must be a DQNConfig, got {type(self.config).__name__}")
         cfg = self.config
-        if not _is_int(run) or run < 0:
+        if not is_int(run) or run < 0:
             raise ConfigError(f"run must be a non-negative int, got {run!r}")
         self.env = env
         self.seed = seed
@@ -393,7 +386,7 @@ class DQNAgent:
         finished episode's increment instead (:mod:`agents.progress`). A ``KeyboardInterrupt``
         (or a subclass, e.g. a person quitting the trainer) raised while training leaves with
         the finished episodes' result as its ``result`` attribute."""
-        if not _is_int(episodes) or episodes < 1:
+        if not is_int(episodes) or episodes < 1:
             raise ConfigError(f"episodes must be a positive int, got {episodes!r}")
         episodes = int(episodes)
         cfg = self.config
@@ -591,12 +584,12 @@ class RobotConfig:
             if not isinstance(getattr(self, name), kind):
                 raise ConfigError(f"RobotConfig.{name} must be a {kind.__name__}, got "
                                   f"{type(getattr(self, name)).__name__}")
-        if not _is_int(self.image_downsample) or self.image_downsample < 1 \
+        if not is_int(self.image_downsample) or self.image_downsample < 1 \
                 or 64 % self.image_downsample:
             raise ConfigError(f"image_downsample must divide 64, got {self.image_downsample!r}")
         for name in ("accuracy", "availability"):
             value = getattr(self, name)
-            if value is not None and (not _is_number(value) or not 0.0 <= value <= 1.0):
+            if value is not None and (not is_number(value) or not 0.0 <= value <= 1.0):
                 raise ConfigError(f"{name} must be None or a number in [0, 1], got {value!r}")
         if not isinstance(self.random_layout, bool):
             raise ConfigError(f"random_layout must be True or False, got {self.random_layout!r}")
@@ -751,7 +744,7 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
     if rules_path is not None:
         raise ConfigError("--rules does not apply to the domestic robot: its user is the "
                           "planner on the known map")
-    if _is_int(runs):
+    if is_int(runs):
         if runs < 1:
             raise ConfigError(f"runs must be a positive int, got {runs}")
         runs = tuple(range(int(runs)))

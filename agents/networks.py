@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from rdr_advice.checks import positive_int
 from rdr_advice.errors import ConfigError, did_you_mean
 
 __all__ = ["NETWORKS", "ACTIVATIONS", "SenCNN", "NatureCNN", "build_q_network",
@@ -102,9 +103,7 @@ def build_q_network(name: str, n_actions: int, activation: str = "relu") -> nn.M
         hint = did_you_mean(name, NETWORKS)
         extra = f"; did you mean {hint!r}?" if hint else ""
         raise ConfigError(f"unknown network {name!r} (networks: {', '.join(NETWORKS)}){extra}")
-    if isinstance(n_actions, bool) or not isinstance(n_actions, (int, np.integer)) \
-            or n_actions < 1:
-        raise ConfigError(f"n_actions must be a positive int, got {n_actions!r}")
+    positive_int("n_actions", n_actions)
     _activation(activation)
     return NETWORKS[name](int(n_actions), activation)
 

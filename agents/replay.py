@@ -24,6 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rdr_advice.checks import is_int
 from rdr_advice.errors import ConfigError
 
 __all__ = ["ReplayBuffer", "ReplayBatch"]
@@ -50,8 +51,7 @@ class ReplayBuffer:
 
     def __init__(self, capacity: int, frame_shape: tuple[int, ...], rng: np.random.Generator
                  ) -> None:
-        if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) \
-                or capacity < 2:
+        if not is_int(capacity) or capacity < 2:
             raise ConfigError(f"replay capacity must be an int of at least 2, got {capacity!r}")
         if not isinstance(rng, np.random.Generator):
             raise ConfigError(f"ReplayBuffer needs a numpy Generator, got {type(rng).__name__}")

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from rdr_advice.checks import is_int, positive_int
 from rdr_advice.errors import ConfigError
 
 __all__ = ["RunStreams", "run_seed_sequence", "run_int_seed", "PURPOSES"]
@@ -27,7 +28,7 @@ PURPOSES = {"agent": 0, "env": 1, "clusters": 2, "trainer": 3}
 
 
 def _check_seed(seed) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+    if not is_int(seed) or seed < 0:
         raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
     return int(seed)
 
@@ -60,12 +61,8 @@ class RunStreams:
         self.runs = tuple(int(r) for r in runs)
         if not self.runs:
             raise ConfigError("RunStreams needs at least one run")
-        if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width < 1:
-            raise ConfigError(f"width must be a positive int, got {width!r}")
-        if isinstance(block, bool) or not isinstance(block, (int, np.integer)) or block < 1:
-            raise ConfigError(f"block must be a positive int, got {block!r}")
-        self.width = int(width)
-        self.block = int(block)
+        self.width = positive_int("width", width)
+        self.block = positive_int("block", block)
         self.generators = [np.random.default_rng(run_seed_sequence(seed, r, purpose))
                            for r in self.runs]
         self._buffer = np.empty((len(self.runs), self.block, self.width))

@@ -49,9 +49,10 @@ import numpy as np
 from rdr_advice.advice import (EVALUATIVE, INFORMATIVE, AdviceModel, NoAdvice, RuleAdvice,
                                States, StateEncoder, check_advice_type)
 from rdr_advice.advice.base import count_true
+from rdr_advice.checks import positive_int
 from rdr_advice.errors import ConfigError
-from rdr_advice.store import atomic_write_text
 from rdr_advice.ppr import PPR, PPRConfig
+from rdr_advice.store import atomic_write_text
 from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
                               Query, User)
 
@@ -309,8 +310,7 @@ class TabularAgent:
             raise ConfigError("train() needs exactly one of episodes= and steps=")
         budget = episodes if steps is None else steps
         label = "episodes" if steps is None else "steps"
-        if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 1:
-            raise ConfigError(f"{label} must be a positive int, got {budget!r}")
+        positive_int(label, budget)
         by_steps = steps is not None
         episodes = int(budget) if not by_steps else None
         step_budget = int(budget) if by_steps else None

@@ -107,6 +107,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from rdr_advice.checks import is_int
 from rdr_advice.errors import ConfigError
 from rdr_advice.schema import Feature, FeatureSchema
 
@@ -309,8 +310,7 @@ class MountainCarVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, max_episode_steps: int = 1000,
                  render_mode: str | None = None, goal_velocity: float = 0.0,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
-                or num_envs < 1:
+        if not is_int(num_envs) or num_envs < 1:
             raise ConfigError(f"num_envs must be a positive integer, got {num_envs!r}")
         if max_episode_steps is not None and (
                 isinstance(max_episode_steps, bool)

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .advice.base import count_true
+from .checks import positive_int
 from .errors import ConfigError
 
 __all__ = ["PPRConfig", "PPR", "PPR_SCHEDULES"]
@@ -91,9 +92,7 @@ class PPR:
         self.config = config if config is not None else PPRConfig()
         if not isinstance(self.config, PPRConfig):
             raise ConfigError(f"PPR needs a PPRConfig, got {type(self.config).__name__}")
-        if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
-            raise ConfigError(f"n_runs must be a positive int, got {n_runs!r}")
-        self.n_runs = int(n_runs)
+        self.n_runs = positive_int("n_runs", n_runs)
         cfg = self.config
         self._psi = np.full(self.n_runs, 1.0 if cfg.schedule == "off" else cfg.psi)
         self._episodes = np.zeros(self.n_runs, dtype=np.int64)

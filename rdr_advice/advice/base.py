@@ -39,6 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..checks import positive_int
 from ..errors import ConfigError
 from .states import States
 
@@ -161,8 +162,8 @@ class NoAdvice(AdviceModel):
     persistent = False
 
     def __init__(self, n_runs: int, n_actions: int, advice_type: str = INFORMATIVE) -> None:
-        self.n_runs = _positive("n_runs", n_runs)
-        self.n_actions = _positive("n_actions", n_actions)
+        self.n_runs = positive_int("n_runs", n_runs)
+        self.n_actions = positive_int("n_actions", n_actions)
         self.advice_type = check_advice_type(advice_type)
         self._none_value = (np.full(self.n_runs, -1, dtype=np.int64)
                             if self.advice_type == INFORMATIVE else np.zeros(self.n_runs))
@@ -180,12 +181,6 @@ class NoAdvice(AdviceModel):
 
     def covers(self, states, actions=None):
         return np.zeros(states.n, dtype=bool)
-
-
-def _positive(name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ConfigError(f"{name} must be a positive int, got {value!r}")
-    return int(value)
 
 
 #: ``np.count_nonzero(a)`` for a whole array, without numpy's Python dispatch wrapper (a

@@ -26,7 +26,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import ConfigError
-from .base import (EVALUATIVE, INFORMATIVE, AdviceModel, Lookup, _check_actions, _positive,
+from ..checks import positive_int
+from .base import (EVALUATIVE, INFORMATIVE, AdviceModel, Lookup, _check_actions,
                    check_advice_type)
 
 __all__ = ["KMeansAdvice", "OnlineClusterAdvice"]
@@ -36,9 +37,9 @@ class _ClusterAdvice(AdviceModel):
     """Cluster -> advice storage shared by both clusterings (subclasses assign clusters)."""
 
     def __init__(self, n_runs: int, n_clusters: int, n_actions: int, advice_type: str) -> None:
-        self.n_runs = _positive("n_runs", n_runs)
-        self.n_clusters = _positive("n_clusters", n_clusters)
-        self.n_actions = _positive("n_actions", n_actions)
+        self.n_runs = positive_int("n_runs", n_runs)
+        self.n_clusters = positive_int("n_clusters", n_clusters)
+        self.n_actions = positive_int("n_actions", n_actions)
         self.advice_type = check_advice_type(advice_type)
         width = self.n_clusters if self.advice_type == INFORMATIVE else self.n_clusters * self.n_actions
         self._width = width
@@ -119,7 +120,7 @@ class KMeansAdvice(_ClusterAdvice):
     def __init__(self, n_runs: int, n_clusters: int, n_actions: int,
                  advice_type: str = INFORMATIVE, *, n_init: int = 10) -> None:
         super().__init__(n_runs, n_clusters, n_actions, advice_type)
-        self.n_init = _positive("n_init", n_init)
+        self.n_init = positive_int("n_init", n_init)
         self._centers: np.ndarray | None = None
         self._by_coordinate: tuple[np.ndarray, ...] | None = None
         self._fitted = np.zeros(self.n_runs, dtype=bool)

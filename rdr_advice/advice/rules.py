@@ -29,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError, CornerstoneConflict
-from .base import INFORMATIVE, AdviceModel, HandedRule, Lookup, _positive, check_advice_type
+from ..checks import positive_int
+from .base import INFORMATIVE, AdviceModel, HandedRule, Lookup, check_advice_type
 from .cells import cell_index, conclude_table, kb_constants
 
 __all__ = ["RuleAdvice", "rule_region"]
@@ -80,7 +81,7 @@ class RuleAdvice(AdviceModel):
         from ..rdr import KnowledgeBase
         from ..schema import FeatureSchema
 
-        self.n_runs = _positive("n_runs", n_runs)
+        self.n_runs = positive_int("n_runs", n_runs)
         if check_advice_type(advice_type) != INFORMATIVE:
             raise ConfigError("rule-based advice models keep informative advice only (a rule "
                               "concludes an action); use a state table or clusters for "

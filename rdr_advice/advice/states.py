@@ -27,6 +27,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 import numpy as np
 
+from ..checks import is_int
 from ..errors import ConfigError
 from ..schema import FeatureSchema
 
@@ -143,7 +144,7 @@ class GridDiscretizer:
         for feat in schema.features:
             if feat.kind == "float" and feat.step is None:
                 count = bins.get(feat.name, 20) if isinstance(bins, Mapping) else bins
-                if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+                if not is_int(count) or count < 1:
                     raise ConfigError(f"bins for feature {feat.name!r} must be a positive int, "
                                       f"got {count!r}")
                 span = float(feat.high - feat.low)

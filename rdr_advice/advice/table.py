@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checks import positive_int
 from ..errors import ConfigError
-from .base import (EVALUATIVE, INFORMATIVE, AdviceModel, Lookup, _check_actions, _positive,
+from .base import (EVALUATIVE, INFORMATIVE, AdviceModel, Lookup, _check_actions,
                    check_advice_type)
 from .states import GridDiscretizer, States
 
@@ -28,9 +29,9 @@ class StateTable(AdviceModel):
     def __init__(self, n_runs: int, n_states: int, n_actions: int,
                  advice_type: str = INFORMATIVE, *, discretizer: GridDiscretizer | None = None
                  ) -> None:
-        self.n_runs = _positive("n_runs", n_runs)
-        self.n_states = _positive("n_states", n_states)
-        self.n_actions = _positive("n_actions", n_actions)
+        self.n_runs = positive_int("n_runs", n_runs)
+        self.n_states = positive_int("n_states", n_states)
+        self.n_actions = positive_int("n_actions", n_actions)
         self.advice_type = check_advice_type(advice_type)
         if discretizer is not None and discretizer.n_states != self.n_states:
             raise ConfigError(f"the discretizer has {discretizer.n_states} states, the table "

@@ -259,10 +259,7 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
 def _report_training(args, spec, env_id, rules, result, human, *, stopped: bool) -> None:
     """Print what was trained and, with ``--out``, write its per-episode results (the episodes
     that finished, when the trainer stopped early)."""
-    import json
-    from pathlib import Path
-
-    from ..store import atomic_write_text
+    from .train import write_training_outputs
 
     done = int(result.episodes_done[0]) if result.episodes_done is not None else result.steps.shape[1]
     steps = ", ".join(str(int(n)) for n in result.steps[0][:done])
@@ -273,18 +270,13 @@ def _report_training(args, spec, env_id, rules, result, human, *, stopped: bool)
     out = getattr(args, "out", None)
     if not out:
         return
-    folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
-    result.write_csv(folder / "episodes.csv")
-    result.write_jsonl(folder / "interactions.jsonl")
     config = {"env": env_id, "agent": args.agent, "interactive": True, "rules": rules,
               "spec": {"kind": spec.kind, "user": "person", "advice": spec.advice},
               "episodes": args.episodes, "episodes_done": done, "stopped": stopped,
               "runs": 1, "seed": args.seed,
               "q_learning": result.info.get("config"), "ppr": result.info.get("ppr")}
-    atomic_write_text(folder / "config.json",
-                      json.dumps(config, indent=2, sort_keys=True, default=str) + "\n")
-    print(f"wrote {folder}")
+    write_training_outputs(out, result, config)
+    print(f"wrote {out}")
 
 
 def _episode_limit(env_id: str) -> int:

@@ -187,15 +187,23 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write(args, spec, result, episodes: int, runs: int, accuracy, availability, *,
-           stopped: bool) -> None:
-    """``episodes.csv``, ``interactions.jsonl`` and ``config.json`` into ``args.out``
-    (atomically; after a stop, the episodes that finished)."""
+def write_training_outputs(out, result, config: dict) -> None:
+    """``episodes.csv``, ``interactions.jsonl`` and ``config.json`` (``config``) of a training
+    ``result`` into the folder ``out``, each written atomically (``train`` and ``train
+    --interactive`` alike)."""
     from ..store import atomic_write_text
 
-    os.makedirs(args.out, exist_ok=True)
-    result.write_csv(os.path.join(args.out, "episodes.csv"))
-    result.write_jsonl(os.path.join(args.out, "interactions.jsonl"))
+    os.makedirs(out, exist_ok=True)
+    result.write_csv(os.path.join(out, "episodes.csv"))
+    result.write_jsonl(os.path.join(out, "interactions.jsonl"))
+    atomic_write_text(os.path.join(out, "config.json"),
+                      json.dumps(config, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def _write(args, spec, result, episodes: int, runs: int, accuracy, availability, *,
+           stopped: bool) -> None:
+    """The outputs of a training into ``args.out`` (after a stop, the episodes that
+    finished)."""
     config = {
         "env": args.env, "agent": args.agent,
         "spec": {"kind": spec.kind, "user": spec.user, "advice": spec.advice},
@@ -206,5 +214,4 @@ def _write(args, spec, result, episodes: int, runs: int, accuracy, availability,
     if stopped:
         config["stopped"] = True
         config["episodes_done"] = [int(n) for n in result.episodes_done]
-    atomic_write_text(os.path.join(args.out, "config.json"),
-                      json.dumps(config, indent=2, sort_keys=True) + "\n")
+    write_training_outputs(args.out, result, config)
