@@ -48,7 +48,7 @@ import numpy as np
 
 from rdr_advice.advice import (EVALUATIVE, INFORMATIVE, AdviceModel, NoAdvice, RuleAdvice,
                                States, StateEncoder, check_advice_type)
-from rdr_advice.advice.base import count_true
+from rdr_advice.advice.base import ZERO, count_true, select
 from rdr_advice.checks import positive_int
 from rdr_advice.errors import ConfigError
 from rdr_advice.ppr import PPR, PPRConfig
@@ -344,7 +344,7 @@ class TabularAgent:
         take_q = qf.take
         put_q = qf.put
         count = count_true
-        where = np.where
+        where = select
         multiply = np.multiply
         rowbase = np.arange(R, dtype=np.int64) * S
         row_max = _row_max(A)
@@ -418,7 +418,7 @@ class TabularAgent:
                     source = source_b[t]
                     if persistent:
                         stored = model.lookup(states)
-                        covered = stored.entry >= 0
+                        covered = stored.entry >= ZERO
                         follow = ppr.reuse(stored.entry, ppr_b[t], found=covered)
                         if count(follow):
                             if not all_active:

@@ -115,10 +115,28 @@ class Condition:
     def compile(self) -> Callable[[Mapping], bool]:
         raise NotImplementedError
 
+    def compiled(self) -> Callable[[Mapping], bool]:
+        """:meth:`compile`, made once per condition (conditions are immutable; a knowledge
+        base recompiles its tree on every change and most of its rules are old)."""
+        test = self.__dict__.get("_compiled")
+        if test is None:
+            test = self.compile()
+            object.__setattr__(self, "_compiled", test)
+        return test
+
     def mask(self, columns: Mapping[str, np.ndarray], rows: int) -> np.ndarray:
         raise NotImplementedError
 
     def text(self) -> str:
+        """The condition in the rule language (canonical spacing); made once per condition
+        (conditions are immutable, and knowledge bases compare trees by their text)."""
+        found = self.__dict__.get("_text")
+        if found is None:
+            found = self._render()
+            object.__setattr__(self, "_text", found)
+        return found
+
+    def _render(self) -> str:
         raise NotImplementedError
 
     def features(self) -> frozenset[str]:
@@ -156,7 +174,7 @@ class Constant(Condition):
     def mask(self, columns, rows):
         return np.full(rows, self.value, dtype=bool)
 
-    def text(self):
+    def _render(self) -> str:
         return "true" if self.value else "false"
 
 
@@ -184,7 +202,7 @@ class BoolFeature(Condition):
     def mask(self, columns, rows):
         return columns[self.name] != 0.0
 
-    def text(self):
+    def _render(self) -> str:
         return self.name
 
     def literals(self):
@@ -233,7 +251,7 @@ class Comparison(Condition):
             result = part if result is None else (result & part)
         return result
 
-    def text(self):
+    def _render(self) -> str:
         pieces = []
         for i, term in enumerate(self.terms):
             pieces.append(term.name if isinstance(term, FeatureRef) else format_value(term))
@@ -405,7 +423,7 @@ class Membership(Condition):
         codes = [float(self.codes.get(v, v)) if isinstance(v, str) else float(v) for v in self.values]
         return np.isin(column, codes)
 
-    def text(self):
+    def _render(self) -> str:
         return f"{self.name} in {{{', '.join(format_value(v) for v in self.values)}}}"
 
     def literals(self):
@@ -431,7 +449,7 @@ class Not(Condition):
     def mask(self, columns, rows):
         return ~self.operand.mask(columns, rows)
 
-    def text(self):
+    def _render(self) -> str:
         # comparisons bind tighter than `not`; parentheses make that visible
         inner = self.operand
         if isinstance(inner, (Comparison, Membership)):
@@ -466,7 +484,7 @@ class And(Condition):
             result = result & op.mask(columns, rows)
         return result
 
-    def text(self):
+    def _render(self) -> str:
         return " and ".join(op._wrapped(_PREC_AND + 1) for op in self.operands)
 
     def literals(self):
@@ -495,7 +513,7 @@ class Or(Condition):
             result = result | op.mask(columns, rows)
         return result
 
-    def text(self):
+    def _render(self) -> str:
         # `and` inside `or` is parenthesised for readability, though precedence makes it optional
         return " or ".join(op._wrapped(_PREC_AND + 1) for op in self.operands)
 

@@ -66,7 +66,7 @@ def _node(rule, conclusion_of, fallback, sibling: Node | None) -> Node:
     child = _chain(rule.children, conclusion_of, conclusion) if rule.children else None
     test = _interval_test(rule.condition)
     if test is None:
-        return _any_condition(rule.condition.compile(), conclusion, fallback, child, sibling)
+        return _any_condition(rule.condition.compiled(), conclusion, fallback, child, sibling)
     return _intervals(test, conclusion, fallback, child, sibling)
 
 

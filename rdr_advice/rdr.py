@@ -41,6 +41,10 @@ from .errors import Conflict, CornerstoneConflict, RuleError
 from .inference import compile_chain
 from .schema import FeatureSchema
 
+#: single-case classifications by the loop after a change, before the tree is compiled into a
+#: chain of closures (compiling costs about as much as this many walks of a small tree)
+CHAIN_AFTER = 32
+
 __all__ = [
     "Rule",
     "Conclusion",
@@ -210,7 +214,7 @@ class KnowledgeBase:
     @property
     def rules(self) -> tuple[Rule, ...]:
         """Every rule, depth first in source order."""
-        return tuple(r for top in self.top_rules for r in top.walk())
+        return self._rules
 
     def __len__(self) -> int:
         return len(self.rules)
@@ -282,6 +286,9 @@ class KnowledgeBase:
 
     # -- compiled views --------------------------------------------------------------
     def _recompile(self) -> None:
+        # every change of the tree ends here (refine, commit, remove, load): what is derived
+        # from the tree is worked out again
+        self._rules = tuple(r for top in self.top_rules for r in top.walk())
         conclusions = {}
 
         def conclude(block, path):
@@ -291,16 +298,19 @@ class KnowledgeBase:
                 conclude(r.children, here)
 
         def compile_block(block):
-            return tuple((r.condition.compile(), conclusions[id(r)], compile_block(r.children))
+            return tuple((r.condition.compiled(), conclusions[id(r)], compile_block(r.children))
                          for r in block)
 
         conclude(self.top_rules, ())
-        # The chain of closures where the tree allows it; a loop over blocks for trees too
-        # deep to chain (see rdr_advice.inference).
+        # A loop over blocks classifies until the tree has been used CHAIN_AFTER times; then
+        # the chain of closures is compiled (see rdr_advice.inference), unless the tree is too
+        # deep to chain. Refinement changes the tree and classifies a few cases in between,
+        # which the loop does for less than a compilation costs.
         self._root_conclusion = Conclusion(self.default, None, ())
-        self._chain = compile_chain(self.top_rules, lambda r: conclusions[id(r)],
-                                    self._root_conclusion)
-        self._compiled = compile_block(self.top_rules) if self._chain is None else ()
+        self._conclusions = conclusions
+        self._chain = None
+        self._walks = 0
+        self._compiled = compile_block(self.top_rules)
         self._read = tuple(sorted({f for r in self.rules for f in r.condition.features()},
                                   key=self.schema.names.index))
         index = {a: i for i, a in enumerate(self.schema.actions)}
@@ -338,7 +348,13 @@ class KnowledgeBase:
             raise
 
     def _walk(self, case: Mapping) -> Conclusion:
-        # inference for trees too deep to chain: a loop over the compiled blocks
+        # inference by a loop over the compiled blocks: for a tree just changed, or one too
+        # deep to chain
+        self._walks += 1
+        if self._walks == CHAIN_AFTER:
+            conclusions = self._conclusions
+            self._chain = compile_chain(self.top_rules, lambda r: conclusions[id(r)],
+                                        self._root_conclusion)
         result = self._root_conclusion
         block = self._compiled
         while block:
@@ -468,7 +484,8 @@ class KnowledgeBase:
         case = self.schema.check(case)
         action = self._as_action(action)
         cond = self._as_condition(condition)
-        if not cond.holds(case):
+        holds = cond.compiled()  # the case is checked: its values have the schema's types
+        if not holds(case):
             raise RuleError(f"condition '{cond.text()}' is false for the case; a new rule's "
                             "condition must hold for the case it is made for")
         name = name if name is not None else self._fresh_name()
@@ -499,7 +516,7 @@ class KnowledgeBase:
         conflicts = []
         for owner, stored in self.cornerstones():
             before = self.classify(stored)
-            if before.rule == parent_name and cond.holds(stored):
+            if before.rule == parent_name and holds(stored):
                 conflicts.append(Conflict(owner, stored, before.action, action, name))
         return Proposal(new_rule, parent_name, case, tuple(conflicts), exempt)
 

@@ -184,11 +184,18 @@ class NoAdvice(AdviceModel):
 
 
 #: ``np.count_nonzero(a)`` for a whole array, without numpy's Python dispatch wrapper (a
-#: quarter of its cost; hot loops test "did anything happen" with it on every step)
+#: quarter of its cost; hot loops test "did anything happen" with it on every step), and
+#: ``np.where(c, a, b)`` the same way
 try:
     from numpy._core._multiarray_umath import count_nonzero as count_true
+    from numpy._core._multiarray_umath import where as select
 except ImportError:  # pragma: no cover - other numpy layouts
     count_true = np.count_nonzero
+    select = np.where
+
+#: 0 as a 0-d int64 array: comparing an array with it skips the conversion of a Python int
+#: that every ``a >= 0`` pays (about 0.6 us of 1.4 on a batch of 100)
+ZERO = np.array(0, dtype=np.int64)
 
 
 def _check_actions(advice: np.ndarray, n_actions: int) -> None:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
-from .base import INFORMATIVE, AdviceModel, Lookup
+from .base import INFORMATIVE, ZERO, AdviceModel, Lookup, count_true, select
 from .clusters import _ClusterAdvice
 from .rules import RuleAdvice
 
@@ -45,6 +45,8 @@ class BroadAdvice(AdviceModel):
         self.n_runs = rules.n_runs
         self.n_actions = rules.n_actions
         self.advice_type = INFORMATIVE
+        self._ruled: tuple | None = None  # the last batch, the rules' version, where they answer
+        self._offset = np.array(clusters.n_entries, dtype=np.int64)  # rule entries come after
 
     @property
     def n_entries(self) -> int:
@@ -53,32 +55,45 @@ class BroadAdvice(AdviceModel):
     def lookup(self, states, actions=None):
         self._check_batch(states)
         by_rule = self.rules.lookup(states)
-        if bool((by_rule.entry >= 0).all()):
-            return Lookup(by_rule.value, by_rule.entry + self.clusters.n_entries)
+        ruled = by_rule.entry >= ZERO
+        self._ruled = (states, self.rules.version, ruled)
+        shifted = by_rule.entry + self._offset
+        if count_true(ruled) == ruled.shape[0]:
+            return Lookup(by_rule.value, shifted)
         by_cluster = self.clusters.lookup(states)
-        ruled = by_rule.entry >= 0
-        return Lookup(np.where(ruled, by_rule.value, by_cluster.value),
-                      np.where(ruled, by_rule.entry + self.clusters.n_entries, by_cluster.entry))
+        return Lookup(select(ruled, by_rule.value, by_cluster.value),
+                      select(ruled, shifted, by_cluster.entry))
 
     def rule_covers(self, states) -> np.ndarray:
-        """``(n,)`` bool: where a rule (not a cluster) answers."""
-        return self.rules.lookup(states).entry >= 0
+        """``(n,)`` bool: where a rule (not a cluster) answers (the array of the last
+        :meth:`lookup` of the same batch while the rules stand: do not change it)."""
+        last = self._ruled
+        if last is not None and last[0] is states and last[1] == self.rules.version:
+            return last[2]
+        return self.rules.lookup(states).entry >= ZERO
 
     def record(self, runs, states, advice, *, actions=None, rules=None):
         self._check_batch(states)
         runs = np.asarray(runs, dtype=np.int64)
         advice = np.asarray(advice, dtype=np.int64)
-        with_rule = np.array([rules is not None and rules[j] is not None
-                              for j in range(runs.shape[0])], dtype=bool)
-        entries = np.full(runs.shape[0], -1, dtype=np.int64)
-        if with_rule.any():
-            picked = np.flatnonzero(with_rule)
-            got = self.rules.record(runs[picked], states, advice[picked],
-                                    rules=[rules[j] for j in picked])
-            entries[picked] = np.where(got >= 0, got + self.clusters.n_entries, -1)
-        if (~with_rule).any():
-            picked = np.flatnonzero(~with_rule)
-            entries[picked] = self.clusters.record(runs[picked], states, advice[picked])
+        m = runs.shape[0]
+        with_rule = ([] if rules is None
+                     else [j for j in range(m) if rules[j] is not None])
+        offset = self.clusters.n_entries
+        if not with_rule:  # single states only (a state-based user): all to the clusters
+            return self.clusters.record(runs, states, advice)
+        if len(with_rule) == m:  # rules only
+            got = self.rules.record(runs, states, advice, rules=rules)
+            return np.where(got >= 0, got + offset, -1)
+        entries = np.full(m, -1, dtype=np.int64)
+        picked = np.asarray(with_rule, dtype=np.int64)
+        got = self.rules.record(runs[picked], states, advice[picked],
+                                rules=[rules[j] for j in with_rule])
+        entries[picked] = np.where(got >= 0, got + offset, -1)
+        single = np.ones(m, dtype=bool)
+        single[picked] = False
+        single = single.nonzero()[0]
+        entries[single] = self.clusters.record(runs[single], states, advice[single])
         return entries
 
     def describe_entry(self, run, entry):

@@ -68,14 +68,47 @@ def _condition_constants(cond, out: dict[str, set[float]]) -> bool:
     return False
 
 
+_NOT_TABULAR = "not tabular"  # the cached answer of a condition that has no constants
+
+
+def condition_constants(condition) -> dict[str, frozenset[float]] | None:
+    """Feature name -> the constants ``condition`` compares it with (``None`` when it is not
+    made of single-feature comparisons with constants); worked out once per condition
+    (conditions are immutable, and the same handed rule reaches many runs)."""
+    found = condition.__dict__.get("_cell_constants")
+    if found is None:
+        collected: dict[str, set[float]] = {}
+        if _condition_constants(condition, collected):
+            found = {name: frozenset(values) for name, values in collected.items()}
+        else:
+            found = _NOT_TABULAR
+        object.__setattr__(condition, "_cell_constants", found)
+    return None if found is _NOT_TABULAR else found
+
+
 def kb_constants(kb) -> dict[str, frozenset[float]] | None:
     """Feature name -> the constants the rules of ``kb`` compare it with (``None`` when some
     condition is not a comparison of single features with constants)."""
-    found: dict[str, set[float]] = {}
+    merged: dict[str, frozenset[float]] = {}
     for rule in kb.rules:
-        if not _condition_constants(rule.condition, found):
+        merged = with_constants(merged, rule.condition)
+        if merged is None:
             return None
-    return {name: frozenset(values) for name, values in found.items()}
+    return merged
+
+
+def with_constants(constants: Mapping[str, frozenset[float]], condition
+                   ) -> dict[str, frozenset[float]] | None:
+    """``constants`` (of :func:`kb_constants`) with those of one more rule's ``condition``
+    (``None`` when that condition is not a comparison of single features with constants)."""
+    found = condition_constants(condition)
+    if found is None:
+        return None
+    merged = dict(constants)
+    for name, values in found.items():
+        old = merged.get(name)
+        merged[name] = values if old is None else old | values
+    return merged
 
 
 class CellIndex:

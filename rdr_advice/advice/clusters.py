@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..checks import positive_int
 from .base import (EVALUATIVE, INFORMATIVE, AdviceModel, Lookup, _check_actions,
-                   check_advice_type)
+                   check_advice_type, count_true)
 
 __all__ = ["KMeansAdvice", "OnlineClusterAdvice"]
 
@@ -46,6 +46,9 @@ class _ClusterAdvice(AdviceModel):
         self._rowbase = np.arange(self.n_runs, dtype=np.int64) * width
         if self.advice_type == INFORMATIVE:
             self._advice = np.full(self.n_runs * width, -1, dtype=np.int64)
+            # per run and cluster the entry that answers there: the cluster where it holds
+            # advice, else -1 (one take per lookup instead of a comparison and a where)
+            self._entry_of = np.full(self.n_runs * width, -1, dtype=np.int64)
         else:
             self._advice = np.full(self.n_runs * width, np.nan)
         self._last: tuple | None = None  # the last batch assigned and its clusters
@@ -85,10 +88,13 @@ class _ClusterAdvice(AdviceModel):
         self._check_batch(states)
         cluster, inside = self._assign_states(states)
         if self.advice_type == INFORMATIVE:
-            value = self._advice.take(self._rowbase + cluster)
+            flat = self._rowbase + cluster
+            value = self._advice.take(flat)
+            entry = self._entry_of.take(flat)
             if not (inside is self._everywhere and self._everywhere_true):
                 value = np.where(inside, value, -1)
-            return Lookup(value, np.where(value >= 0, cluster, self._none))
+                entry = np.where(inside, entry, -1)
+            return Lookup(value, entry)
         cells = cluster * self.n_actions + self._need_actions(actions)
         value = self._advice.take(self._rowbase + cells)
         found = inside & (value == value)
@@ -98,7 +104,9 @@ class _ClusterAdvice(AdviceModel):
         if self.advice_type == INFORMATIVE:
             advice = np.asarray(advice, dtype=np.int64)
             _check_actions(advice, self.n_actions)
-            self._advice[runs * self._width + clusters] = advice
+            flat = runs * self._width + clusters
+            self._advice[flat] = advice
+            self._entry_of[flat] = clusters
             return clusters
         cells = clusters * self.n_actions + self._need_actions(actions)
         self._advice[runs * self._width + cells] = np.asarray(advice, dtype=np.float64)
@@ -122,7 +130,7 @@ class KMeansAdvice(_ClusterAdvice):
         super().__init__(n_runs, n_clusters, n_actions, advice_type)
         self.n_init = positive_int("n_init", n_init)
         self._centers: np.ndarray | None = None
-        self._by_coordinate: tuple[np.ndarray, ...] | None = None
+        self._by_coordinate: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._fitted = np.zeros(self.n_runs, dtype=bool)
 
     @property
@@ -171,30 +179,33 @@ class KMeansAdvice(_ClusterAdvice):
             n = vectors.shape[0]
             return np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
         if self._centers.shape[2] <= 2 and vectors.shape[0] == self.n_runs:
-            # the squared distances of einsum("nkd,nkd->nk") for d <= 2, computed per
-            # coordinate on (n, k) arrays: the same products and the same one addition
-            # (rounded the same), without broadcasting over the short last axis
-            d2 = None
-            for j, centre in enumerate(self._coordinates()):
-                diff = vectors[:, j:j + 1] - centre
-                diff *= diff
-                d2 = diff if d2 is None else np.add(d2, diff, out=d2)
+            # the squared distances of einsum("nkd,nkd->nk") for d <= 2 with the centres laid
+            # out per coordinate, (d, n, k): the same products and the same one addition
+            # (rounded the same) in three calls on contiguous arrays
+            by_coordinate, diff, d2 = self._coordinates()
+            np.subtract(vectors.T[:, :, None], by_coordinate, out=diff)
+            np.multiply(diff, diff, out=diff)
+            if diff.shape[0] == 1:
+                return diff[0].argmin(axis=1), self._fitted
+            np.add(diff[0], diff[1], out=d2)
             return d2.argmin(axis=1), self._fitted
         diff = vectors[:, None, :] - self._centers
         cluster = np.einsum("nkd,nkd->nk", diff, diff).argmin(axis=1)
         return cluster, self._fitted
 
-    def _coordinates(self) -> tuple[np.ndarray, ...]:
-        """The centres' coordinates as contiguous ``(n_runs, n_clusters)`` arrays."""
+    def _coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The centres as one contiguous ``(d, n_runs, n_clusters)`` array, and scratch arrays
+        of that shape and of ``(n_runs, n_clusters)`` for :meth:`_assign`."""
         if self._by_coordinate is None:
-            self._by_coordinate = tuple(np.ascontiguousarray(self._centers[:, :, j])
-                                        for j in range(self._centers.shape[2]))
+            centres = np.ascontiguousarray(self._centers.transpose(2, 0, 1))
+            self._by_coordinate = (centres, np.empty_like(centres),
+                                   np.empty(centres.shape[1:]))
         return self._by_coordinate
 
     def record(self, runs, states, advice, *, actions=None, rules=None):
         self._check_batch(states)
         runs = np.asarray(runs, dtype=np.int64)
-        if runs.size and not self._fitted[runs].all():
+        if runs.size and count_true(self._fitted.take(runs)) != runs.size:
             raise ConfigError("KMeansAdvice: fit the clusters of a run (fit/fit_run) before "
                               "recording advice for it, or use OnlineClusterAdvice")
         cluster, _ = self._assign_states(states)

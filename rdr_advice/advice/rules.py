@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import ConfigError, CornerstoneConflict
 from ..checks import positive_int
 from .base import INFORMATIVE, AdviceModel, HandedRule, Lookup, check_advice_type
-from .cells import cell_index, conclude_table, kb_constants
+from .cells import cell_index, conclude_table, kb_constants, with_constants
 
 __all__ = ["RuleAdvice", "rule_region"]
 
@@ -63,6 +63,16 @@ class _Tree:
     def classify(self, columns) -> np.ndarray:
         """Per row, the depth-first position of the concluding rule (``-1``: the root)."""
         return self.kb.conclude_batch(columns)
+
+
+def _joined(union: dict, constants: dict) -> dict:
+    """``union`` with ``constants`` added (the same dict when nothing is new)."""
+    if all(values <= union.get(name, frozenset()) for name, values in constants.items()):
+        return union
+    out = dict(union)
+    for name, values in constants.items():
+        out[name] = out.get(name, frozenset()) | values
+    return out
 
 
 def _signature(block) -> tuple:
@@ -107,9 +117,10 @@ class RuleAdvice(AdviceModel):
         # cell tables: per run the constants of its rules, whether its table is stale, and the
         # tables (the shared cell index, flat per-run values and entries); see the docstring
         self._constants = [kb_constants(one) for one in self.kbs]
+        self._union: dict[str, frozenset[float]] | None = None  # of all runs' constants
         self._stale = set(range(self.n_runs))
         self._tables: tuple | None = None
-        self._last: tuple | None = None  # the last batch looked up and its answer
+        self._version = 0
         self._parsed: dict = {}  # condition text of handed rules -> its Condition
         self._positions_by_signature: dict = {}  # tree signature -> its cell positions
         self.conflicts_exempted = 0
@@ -137,31 +148,38 @@ class RuleAdvice(AdviceModel):
             groups.append((rows, tree, serials))
         return groups
 
+    @property
+    def version(self) -> int:
+        """A count of the changes of the runs' rules (a new value after every change)."""
+        return self._version
+
     def lookup(self, states, actions=None):
         self._check_batch(states)
-        last = self._last
-        if last is not None and last[0] is states:
-            return last[1]
         tables = self._cell_tables()
         if tables is not None:
             index, values, entries, rowbase = tables
             flat = index.cells(states) + rowbase
-            found = Lookup(values.take(flat), entries.take(flat))
-        else:
-            found = self._lookup_by_structure(states)
-        for arr in found:
-            arr.flags.writeable = False  # answered again for the same batch (rule_covers)
-        self._last = (states, found)
-        return found
+            return Lookup(values.take(flat), entries.take(flat))
+        return self._lookup_by_structure(states)
 
-    def _changed(self, run: int | None) -> None:
-        """Run ``run``'s rules changed (``None``: every run's, or the root's default)."""
+    def _changed(self, run: int | None, added=None) -> None:
+        """Run ``run``'s rules changed (``None``: every run's, or the root's default);
+        ``added``: the change only added a rule with this condition (its constants join the
+        run's)."""
         runs = range(self.n_runs) if run is None else (run,)
         for r in runs:
-            self._constants[r] = kb_constants(self.kbs[r])
+            if added is not None and self._constants[r] is not None:
+                self._constants[r] = with_constants(self._constants[r], added)
+                if self._union is not None and self._constants[r] is not None:
+                    self._union = _joined(self._union, self._constants[r])
+                else:
+                    self._union = None
+            else:
+                self._constants[r] = kb_constants(self.kbs[r])
+                self._union = None  # constants may have gone: the union is worked out again
             self._stale.add(r)
         self._groups = None
-        self._last = None
+        self._version += 1
 
     def _cell_tables(self):
         """The cell tables, brought up to date (``None`` when a knowledge base cannot be
@@ -170,11 +188,13 @@ class RuleAdvice(AdviceModel):
             return self._tables
         if any(c is None for c in self._constants):
             return None
-        union: dict[str, set[float]] = {}
-        for constants in self._constants:
-            for name, values in constants.items():
-                union.setdefault(name, set()).update(values)
-        index = cell_index(self.schema, {n: frozenset(v) for n, v in union.items()})
+        if self._union is None:
+            union: dict[str, set[float]] = {}
+            for constants in self._constants:
+                for name, values in constants.items():
+                    union.setdefault(name, set()).update(values)
+            self._union = {n: frozenset(v) for n, v in union.items()}
+        index = cell_index(self.schema, self._union)
         if self._tables is None or self._tables[0] is not index:
             if index.n_cells * self.n_runs > (1 << 22):
                 return None
@@ -190,6 +210,7 @@ class RuleAdvice(AdviceModel):
         if by_signature.get("index") is not index:
             by_signature.clear()
             by_signature["index"] = index
+        index_of = {a: i for i, a in enumerate(self.schema.actions)}
         for run in sorted(self._stale):
             kb = self.kbs[run]
             # runs that learnt the same rules (the same conditions, actions and tree) share a
@@ -202,7 +223,6 @@ class RuleAdvice(AdviceModel):
                     self._tables = None
                     return None
                 by_signature[signature] = position
-            index_of = {a: i for i, a in enumerate(self.schema.actions)}
             rules = kb.rules
             actions = np.asarray([index_of[r.action] if r.action is not None else -1
                                   for r in rules] + [-1], dtype=np.int64)
@@ -315,7 +335,7 @@ class RuleAdvice(AdviceModel):
         serial = int(self._next[run])
         self._serials[run][rule.name] = serial
         self._next[run] += 1
-        self._changed(run)
+        self._changed(run, added=condition)
         return serial
 
     @staticmethod

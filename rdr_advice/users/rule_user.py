@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..advice.base import INFORMATIVE, HandedRule, check_advice_type, count_true
+from ..advice.base import INFORMATIVE, ZERO, HandedRule, check_advice_type, count_true
 from ..advice.cells import cell_index, conclude_table, kb_constants
 from ..advice.rules import _Tree, rule_region
 from ..errors import ConfigError
@@ -79,16 +79,23 @@ class RuleUser(User):
     def conclusions(self, states) -> tuple[np.ndarray, np.ndarray]:
         """Per row: the action the knowledge base concludes (``-1`` none) and the depth-first
         position of the concluding rule (``-1`` the root)."""
+        action, position = self._conclusions(states)
+        return action, position()
+
+    def _conclusions(self, states) -> tuple[np.ndarray, object]:
+        """:meth:`conclusions` with the positions as a function that works them out (most
+        steps need only the actions)."""
         if not self._tree.names:
-            return np.full(states.n, self._root, dtype=np.int64), np.full(states.n, -1)
+            return (np.full(states.n, self._root, dtype=np.int64),
+                    lambda: np.full(states.n, -1, dtype=np.int64))
         tables = self._cell_tables()
         if tables is not None:
             index, position, action = tables
             cells = index.cells(states)
-            return action.take(cells), position.take(cells)
+            return action.take(cells), lambda: position.take(cells)
         position = self.kb.conclude_batch({k: states.features[k] for k in self.kb.features_read})
         action = np.where(position >= 0, self._tree.actions[position], self._root)
-        return action, position
+        return action, lambda: position
 
     def region(self, rule_name: str) -> str:
         """The condition text handed over with ``rule_name`` (cached)."""
@@ -129,11 +136,12 @@ class RuleUser(User):
         asked = ~covered if available is None else np.greater(available, covered)
         if not count_true(asked):
             return Response.silent(n)
-        concluded, position = self.conclusions(query.states)
-        given = asked & (concluded >= 0)
-        given &= concluded != np.asarray(query.intended)
+        concluded, position = self._conclusions(query.states)
+        given = asked & (concluded >= ZERO)
+        given &= concluded != query.intended
         if not count_true(given):
             return Response.silent(n)
+        position = position()
         if correct is None:
             action = np.where(given, concluded, -1)
         else:  # the other action skips the rule's: uniform over the others
@@ -149,7 +157,7 @@ class RuleUser(User):
             rules[int(run)] = HandedRule(
                 condition=self.region(rule_name), action=names[int(action[run])],
                 name=rule_name, source=f"{self.kb.name or 'rules'}:{rule_name}")
-        if len(rules) != int(given.sum()):  # root advice cannot be handed as a rule
+        if len(rules) != count_true(given):  # root advice cannot be handed as a rule
             given = given.copy()
             for run in given.nonzero()[0]:
                 if int(run) not in rules:
@@ -194,7 +202,7 @@ class RulesThenStates(User):
     def _combine(self, query: Query, first: Response, second: Response) -> Response:
         if not second.any:
             return first
-        knows_rule = self.rules.conclusions(query.states)[0] >= 0
+        knows_rule = self.rules._conclusions(query.states)[0] >= ZERO
         take = second.given & ~first.given & ~knows_rule
         return Response(first.given | take, np.where(take, second.action, first.action),
                         np.zeros(query.states.n), first.rules)
