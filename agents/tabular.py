@@ -341,8 +341,6 @@ class TabularAgent:
         # skips the work of events that did not happen on a step.
         q_rows = qf.reshape(R * S, A)
         take_rows = q_rows.take
-        take_q = qf.take
-        put_q = qf.put
         count = count_true
         where = select
         multiply = np.multiply
@@ -474,11 +472,11 @@ class TabularAgent:
                 target += reward_now
                 sa = multiply(cell, n_actions)
                 sa += action
-                q_sa = take_q(sa)
+                q_sa = qf[sa]  # 1-D fancy indexing: faster than take in numpy 2
                 target -= q_sa  # becomes the update in place: q_sa + alpha * (target - q_sa)
                 multiply(target, alpha_rows, out=target)
                 target += q_sa
-                put_q(sa, target)
+                qf[sa] = target  # sa has one cell per run: no repeats
                 g += 1
                 if constant_reward is None:
                     ep_return += reward  # the environment's reward, not the shaped one

@@ -446,7 +446,7 @@ class MountainCarVectorEnv(VectorEnv):
         (``reward`` and an all-false ``truncated`` are the shared read-only arrays)."""
         p, v, tmp = self.position, self.velocity, self._tmp
         # v += (a - 1) * FORCE + cos(3 p) * (-GRAVITY), in gymnasium's order of operations
-        force = self._force_of_action.take(a)
+        force = self._force_of_action[a]
         np.multiply(p, self._three, out=tmp)
         np.cos(tmp, out=tmp)
         np.multiply(tmp, self._neg_gravity, out=tmp)

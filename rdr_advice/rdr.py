@@ -313,17 +313,24 @@ class KnowledgeBase:
         self._compiled = compile_block(self.top_rules)
         self._read = tuple(sorted({f for r in self.rules for f in r.condition.features()},
                                   key=self.schema.names.index))
-        index = {a: i for i, a in enumerate(self.schema.actions)}
-        positions = {id(r): k for k, r in enumerate(self.rules)}
+        self._batch_views: tuple | None = None  # made by the first batch classification
 
-        def batch_block(block):
-            return tuple((r.condition, tuple(sorted(r.condition.features())), positions[id(r)],
-                          batch_block(r.children)) for r in block)
+    def _batch_plan(self) -> tuple:
+        """The tree as batch classification walks it (blocks of condition, features read,
+        depth-first position, children) and the action index of each position (the root's
+        last); worked out on first use after a change."""
+        if self._batch_views is None:
+            index = {a: i for i, a in enumerate(self.schema.actions)}
+            positions = {id(r): k for k, r in enumerate(self.rules)}
 
-        self._batch = batch_block(self.top_rules)
-        self._action_of_position = np.array(
-            [index[r.action] if r.action is not None else -1 for r in self.rules]
-            + [index[self.default] if self.default is not None else -1], dtype=np.int64)
+            def batch_block(block):
+                return tuple((r.condition, tuple(sorted(r.condition.features())),
+                              positions[id(r)], batch_block(r.children)) for r in block)
+
+            self._batch_views = (batch_block(self.top_rules), np.array(
+                [index[r.action] if r.action is not None else -1 for r in self.rules]
+                + [index[self.default] if self.default is not None else -1], dtype=np.int64))
+        return self._batch_views
 
     # -- inference -------------------------------------------------------------------
     def classify(self, case: Mapping) -> Conclusion:
@@ -374,7 +381,7 @@ class KnowledgeBase:
         order, ``-1`` for no advice. Each rule's condition is evaluated only on the rows that
         reach it.
         """
-        return self._action_of_position[self.conclude_batch(columns)]
+        return self._batch_plan()[1][self.conclude_batch(columns)]
 
     @property
     def features_read(self) -> tuple[str, ...]:
@@ -387,7 +394,7 @@ class KnowledgeBase:
         positions to actions."""
         encoded, rows = self.schema.encode_columns(columns, self._read)
         out = np.full(rows, -1, dtype=np.int64)
-        self._classify_rows(self._batch, encoded, None, rows, out)
+        self._classify_rows(self._batch_plan()[0], encoded, None, rows, out)
         return out
 
     def _classify_rows(self, block, columns, idx, rows, out) -> None:
@@ -416,7 +423,7 @@ class KnowledgeBase:
         last = None
         while block:
             for r in block:
-                if r.condition.holds(case):
+                if r.condition.compiled()(case):  # callers pass checked cases
                     fired.append(r)
                     last, block = r, r.children
                     break

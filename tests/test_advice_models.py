@@ -271,6 +271,35 @@ def test_grouped_classification_equals_each_runs_own():
             assert look.value[run] == want
 
 
+def test_rule_tables_give_the_default_stop_rules_and_entries_of_each_run():
+    # a default action at the root (entry 0), a stop rule under a rule (no advice), and runs
+    # that learn different rules: the tables answer what each run's own tree concludes
+    kb = rdr_advice.loads(
+        "default do_nothing\n"
+        "rule right: if position > 0.0 then push_right\n"
+        "  except { rule calm: if velocity < 0.01 then none }\n", schema=MC)
+    model = RuleAdvice(3, kb)
+    model.record(np.array([1]), mc_states([[0, 0], [-0.7, -0.01], [0, 0]]), np.array([0]),
+                 rules=[HandedRule("position < -0.5", "push_left", name="left")])
+    serials = {run: {"right": 1, "calm": 2} for run in range(3)}
+    serials[1]["left"] = 3
+    rng = np.random.default_rng(5)
+    seen = set()
+    for _ in range(200):
+        rows = np.column_stack([rng.uniform(-1.2, 0.6, 3), rng.uniform(-0.07, 0.07, 3)])
+        look = model.lookup(mc_states(rows))
+        for run in range(3):
+            got = model.kbs[run].classify({"position": rows[run, 0], "velocity": rows[run, 1]})
+            want = MC.actions.index(got.action) if got.action else -1
+            assert look.value[run] == want
+            if got.action is None:
+                assert look.entry[run] == -1
+            else:
+                assert look.entry[run] == (serials[run][got.rule] if got.rule else 0)
+            seen.add(got.rule)
+    assert seen == {None, "right", "calm", "left"}
+
+
 def test_rule_models_take_informative_advice_only():
     with pytest.raises(ConfigError, match="informative advice only"):
         RuleAdvice(1, MC, advice_type="evaluative")

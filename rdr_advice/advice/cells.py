@@ -141,6 +141,7 @@ class CellIndex:
         self._searches = tuple(cut.searchsorted for cut in self.breaks)
         self.n_cells = int(np.prod(sizes, dtype=np.int64)) if sizes else 1
         self._last: tuple | None = None
+        self._views: dict[int, tuple] = {}  # id of a raw row array -> it and its columns
         self._representatives: dict | None | bool = False  # False: not made yet
 
     def cells(self, states) -> np.ndarray:
@@ -157,7 +158,13 @@ class CellIndex:
             # float64 views); other kinds, or given feature columns, are encoded as the
             # knowledge base encodes them
             if states._features is None and raw is not None and self._numeric:
-                columns = [raw[:, j] for j in self._columns]
+                columns = self._views.get(id(raw))
+                if columns is None or columns[0] is not raw:
+                    # agents alternate between a few row buffers: keep their column views
+                    if len(self._views) > 8:
+                        self._views.clear()
+                    columns = self._views[id(raw)] = (raw, [raw[:, j] for j in self._columns])
+                columns = columns[1]
             else:
                 encoded, _ = self.schema.encode_columns(states.features, self.names)
                 columns = [encoded[n] for n in self.names]

@@ -89,14 +89,14 @@ class _ClusterAdvice(AdviceModel):
         cluster, inside = self._assign_states(states)
         if self.advice_type == INFORMATIVE:
             flat = self._rowbase + cluster
-            value = self._advice.take(flat)
-            entry = self._entry_of.take(flat)
+            value = self._advice[flat]  # 1-D fancy indexing: faster than take
+            entry = self._entry_of[flat]
             if not (inside is self._everywhere and self._everywhere_true):
                 value = np.where(inside, value, -1)
                 entry = np.where(inside, entry, -1)
             return Lookup(value, entry)
         cells = cluster * self.n_actions + self._need_actions(actions)
-        value = self._advice.take(self._rowbase + cells)
+        value = self._advice[self._rowbase + cells]
         found = inside & (value == value)
         return Lookup(np.where(found, value, 0.0), np.where(found, cells, -1))
 

@@ -159,7 +159,7 @@ class RuleAdvice(AdviceModel):
         if tables is not None:
             index, values, entries, rowbase = tables
             flat = index.cells(states) + rowbase
-            return Lookup(values.take(flat), entries.take(flat))
+            return Lookup(values[flat], entries[flat])  # fancy indexing: faster than take
         return self._lookup_by_structure(states)
 
     def _changed(self, run: int | None, added=None) -> None:
@@ -211,28 +211,30 @@ class RuleAdvice(AdviceModel):
             by_signature.clear()
             by_signature["index"] = index
         index_of = {a: i for i, a in enumerate(self.schema.actions)}
+        root = self._root_action
+        root_entry = 0 if root >= 0 else -1
         for run in sorted(self._stale):
             kb = self.kbs[run]
             # runs that learnt the same rules (the same conditions, actions and tree) share a
-            # table of positions: tabulate each structure once
-            signature = _signature(kb.top_rules)
-            position = by_signature.get(signature)
-            if position is None:
+            # table of positions and actions: tabulate each structure once
+            key = (_signature(kb.top_rules), root)
+            shared = by_signature.get(key)
+            if shared is None:
                 position = conclude_table(kb, index)
                 if position is None:
                     self._tables = None
                     return None
-                by_signature[signature] = position
-            rules = kb.rules
-            actions = np.asarray([index_of[r.action] if r.action is not None else -1
-                                  for r in rules] + [-1], dtype=np.int64)
-            serials = np.asarray([self._serials[run][r.name] for r in rules] + [0],
-                                 dtype=np.int64)
-            fired = position >= 0
-            act = np.where(fired, actions[position], self._root_action)
-            ser = np.where(fired, serials[position], 0)
+                actions = np.asarray([index_of[r.action] if r.action is not None else -1
+                                      for r in kb.rules] + [root], dtype=np.int64)
+                shared = by_signature[key] = (position, actions.take(position))
+            position, act = shared
+            # per rule position its entry in this run (its serial; -1 for a stop rule), and
+            # last the root's, which position -1 picks
+            serial = self._serials[run]
+            own = np.asarray([serial[r.name] if r.action is not None else -1 for r in kb.rules]
+                             + [root_entry], dtype=np.int64)
             values[run * size:(run + 1) * size] = act
-            entries[run * size:(run + 1) * size] = np.where(act >= 0, ser, -1)
+            entries[run * size:(run + 1) * size] = own.take(position)
         self._stale = set()
         return self._tables
 

@@ -31,6 +31,11 @@ from ..checks import is_int
 from ..errors import ConfigError
 from ..schema import FeatureSchema
 
+try:  # numpy's C function without its Python dispatch wrapper (called on every step)
+    from numpy._core._multiarray_umath import ravel_multi_index
+except ImportError:  # pragma: no cover - other numpy layouts
+    ravel_multi_index = np.ravel_multi_index
+
 __all__ = ["States", "StateEncoder", "GridDiscretizer"]
 
 
@@ -189,7 +194,7 @@ class GridDiscretizer:
         """``(n, d)`` bin indices in a scratch buffer (valid until the next call)."""
         return self._compute(raw)[0]
 
-    def _compute(self, raw: np.ndarray):
+    def _compute(self, raw: np.ndarray, clip: bool = True):
         # Scratch buffers per batch shape, with the per-feature constants tiled to the shape
         # of the rows: every operation is one call on same-shaped contiguous arrays (no
         # broadcasting, no allocation) with the values of the row-wise one. Also kept: the
@@ -211,20 +216,20 @@ class GridDiscretizer:
         np.subtract(raw, low, out=scaled)
         np.multiply(scaled, scale, out=scaled)
         idx[...] = scaled  # truncation toward zero; negative values are clipped below
-        np.minimum(idx, top, out=idx)  # minimum then maximum: np.clip without its overhead
-        np.maximum(idx, zero, out=idx)
+        if clip:
+            np.minimum(idx, top, out=idx)  # minimum then maximum: np.clip without its overhead
+            np.maximum(idx, zero, out=idx)
         return buffers
 
     def __call__(self, raw: np.ndarray) -> np.ndarray:
         """``(n, d)`` raw rows -> ``(n,)`` state ids in ``[0, n_states)``."""
         raw = np.asarray(raw, dtype=np.float64)
-        buffers = self._compute(raw)
-        idx, columns, radix = buffers[0], buffers[6], buffers[7]
-        if len(columns) == 2:  # two features (mountain car): cheaper than an int matmul
-            key = np.multiply(columns[0], radix[0])
-            key += columns[1]
-            return key
-        return idx @ self._radix
+        if raw.ndim == 2 and raw.shape[1] == len(self.sizes) >= 1:
+            # the truncated bin of every feature, then clipped and combined in one call:
+            # ravel_multi_index's "clip" is the minimum-then-maximum of _compute
+            buffers = self._compute(raw, clip=False)
+            return ravel_multi_index(buffers[6], self.sizes, mode="clip")
+        return self._compute(raw)[0] @ self._radix
 
     def centers(self) -> np.ndarray:
         """``(n_states, d)`` raw rows at the centre of every cell, in id order."""

@@ -73,10 +73,10 @@ class StateTable(AdviceModel):
         self._check_batch(states)
         keys = self._keys(states)
         if self.advice_type == INFORMATIVE:
-            value = self._table.take(self._rowbase + keys)
+            value = self._table[self._rowbase + keys]
             return Lookup(value, np.where(value >= 0, keys, self._none))
         cells = keys * self.n_actions + self._need_actions(actions)
-        value = self._table.take(self._rowbase + cells)
+        value = self._table[self._rowbase + cells]
         found = value == value  # not nan
         return Lookup(np.where(found, value, 0.0), np.where(found, cells, -1))
 

@@ -168,7 +168,7 @@ class MountainCarOracle(Oracle):
         np.minimum(iv, self._nv - 1, out=iv)
         ix *= self._nv
         ix += iv
-        return self._flat.take(ix.astype(np.int64))
+        return self._flat[ix.astype(np.int64)]
 
     def actions(self, states: States) -> np.ndarray:
         raw = states.raw
@@ -202,7 +202,7 @@ class MountainCarOracle(Oracle):
         np.minimum(idx, top, out=idx)
         node = np.multiply(ix, self._nv_f)  # the nearest node, as in action_at
         node += iv
-        return self._flat.take(node.astype(np.int64))
+        return self._flat[node.astype(np.int64)]
 
 
 class SelfDrivingCarOracle(Oracle):

@@ -92,7 +92,7 @@ class RuleUser(User):
         if tables is not None:
             index, position, action = tables
             cells = index.cells(states)
-            return action.take(cells), lambda: position.take(cells)
+            return action[cells], lambda: position[cells]
         position = self.kb.conclude_batch({k: states.features[k] for k in self.kb.features_read})
         action = np.where(position >= 0, self._tree.actions[position], self._root)
         return action, lambda: position

@@ -76,7 +76,7 @@ class KnowledgeOracle(Oracle):
         tables = self._cell_tables()
         if tables is not None:
             index, action = tables
-            return action.take(index.cells(states))
+            return action[index.cells(states)]
         return np.asarray(self.kb.classify_batch(states.features), dtype=np.int64)
 
 
