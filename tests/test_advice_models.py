@@ -262,13 +262,20 @@ def test_grouped_classification_equals_each_runs_own():
                  np.array([0, 0]), rules=[handed(HALF, "falling")] * 2)
     model.record(np.array([1]), mc_states([[0, 0], [0.5, 0.01], [0, 0]]), np.array([2]),
                  rules=[handed(HALF, "far_right")])
-    for _ in range(20):
-        rows = np.column_stack([rng.uniform(-1.2, 0.6, 3), rng.uniform(-0.07, 0.07, 3)])
+    for look, run, got in lookups_and_own_conclusions(model, rng, 20):
+        assert look.value[run] == (MC.actions.index(got.action) if got.action else -1)
+
+
+def lookups_and_own_conclusions(model, rng, batches):
+    """For random mountain-car batches: the model's lookup, each run and that run's own
+    ``classify`` of its row."""
+    for _ in range(batches):
+        rows = np.column_stack([rng.uniform(-1.2, 0.6, model.n_runs),
+                                rng.uniform(-0.07, 0.07, model.n_runs)])
         look = model.lookup(mc_states(rows))
-        for run in range(3):
-            got = model.kbs[run].classify({"position": rows[run, 0], "velocity": rows[run, 1]})
-            want = MC.actions.index(got.action) if got.action else -1
-            assert look.value[run] == want
+        for run in range(model.n_runs):
+            yield look, run, model.kbs[run].classify({"position": rows[run, 0],
+                                                      "velocity": rows[run, 1]})
 
 
 def test_rule_tables_give_the_default_stop_rules_and_entries_of_each_run():
@@ -285,18 +292,13 @@ def test_rule_tables_give_the_default_stop_rules_and_entries_of_each_run():
     serials[1]["left"] = 3
     rng = np.random.default_rng(5)
     seen = set()
-    for _ in range(200):
-        rows = np.column_stack([rng.uniform(-1.2, 0.6, 3), rng.uniform(-0.07, 0.07, 3)])
-        look = model.lookup(mc_states(rows))
-        for run in range(3):
-            got = model.kbs[run].classify({"position": rows[run, 0], "velocity": rows[run, 1]})
-            want = MC.actions.index(got.action) if got.action else -1
-            assert look.value[run] == want
-            if got.action is None:
-                assert look.entry[run] == -1
-            else:
-                assert look.entry[run] == (serials[run][got.rule] if got.rule else 0)
-            seen.add(got.rule)
+    for look, run, got in lookups_and_own_conclusions(model, rng, 200):
+        assert look.value[run] == (MC.actions.index(got.action) if got.action else -1)
+        if got.action is None:
+            assert look.entry[run] == -1
+        else:
+            assert look.entry[run] == (serials[run][got.rule] if got.rule else 0)
+        seen.add(got.rule)
     assert seen == {None, "right", "calm", "left"}
 
 
