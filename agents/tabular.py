@@ -653,10 +653,14 @@ def _row_max(n_actions: int):
     if n_actions > 8:
         return lambda q: q.max(axis=1)
 
+    if n_actions == 1:
+        return lambda q: q[:, 0].copy()
+    maximum = np.maximum
+
     def row_max(q):
-        best = q[:, 0].copy()
-        for j in range(1, n_actions):
-            np.maximum(best, q[:, j], out=best)
+        best = maximum(q[:, 0], q[:, 1])
+        for j in range(2, n_actions):
+            maximum(best, q[:, j], out=best)
         return best
 
     return row_max

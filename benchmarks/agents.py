@@ -1,6 +1,6 @@
 """Agent steps per second of the batched tabular agents on the vectorised mountain car.
 
-    .venv/bin/python benchmarks/agents.py [--runs 100] [--steps 2000] [--rounds 3]
+    .venv/bin/python benchmarks/agents.py [--runs 100] [--steps 20000] [--rounds 3]
                                           [--workers 2] [--agents uql,pi-r,...]
 
 For each agent, in the same run:
@@ -12,11 +12,18 @@ For each agent, in the same run:
   agent), started together behind a barrier; the figure is all their steps over the time from
   the barrier to the last batch's end;
 - *one by one*: the same agent with R = 1 (``--single-runs`` runs of ``--steps`` steps each,
-  one after the other).
+  one after the other);
+- *start-up*: the one-process rate over the first ``--start-steps`` steps of its training (a
+  fresh agent is slower while its users hand over most of their advice and rules are refined:
+  this column shows that phase alone).
 
 Figures are agent steps per second in total (runs x steps / seconds; building the agent, e.g.
 fitting k-means, is not timed). Rounds are interleaved and each measurement's best round
 counts, so a moment of load from other processes does not decide a ratio.
+
+The budget: a paper-scale mountain-car run (500 episodes) takes about 200,000 steps per run
+(202,000 for bpa-r in docs/results.md's grid), so the default 20,000 steps are a tenth of one,
+start-up included. ``--steps 2000`` measures the start-up alone.
 
 Goals (issue 4): with R = 100, at least 1,000,000 agent steps per second in total on this
 2-core machine (the machine figure), and at least 10x the same agents run one by one (the
@@ -47,17 +54,28 @@ GOAL_RATIO = 10.0
 CLUSTERS = ClusterConfig(n_clusters=24, n_init=1, trainer_steps=500)
 
 
-def batch_rate(name: str, runs: int, steps: int, seed: int) -> float:
-    """Agent steps per second of one batch of ``runs`` runs for ``steps`` steps each."""
+def batch_rate(name: str, runs: int, steps: int, seed: int, start_steps: int
+               ) -> tuple[float, float]:
+    """Agent steps per second of one batch of ``runs`` runs for ``steps`` steps each, and over
+    its first ``start_steps`` steps (timed through the training's progress reports, which come
+    every 1,000 steps)."""
     agent = build_tabular_agent(ENV, resolve_agent(name), seed=seed, runs=runs,
                                 clusters=CLUSTERS)
+    reached = {"steps": 0, "at": None}
+
+    def report(increment: int) -> None:
+        reached["steps"] += increment
+        if reached["at"] is None and reached["steps"] >= start_steps:
+            reached["at"] = time.perf_counter()
+
     try:
         start = time.perf_counter()
-        agent.train(steps=steps)
+        agent.train(steps=steps, progress=report)
         elapsed = time.perf_counter() - start
     finally:
         agent.env.close()
-    return runs * steps / elapsed
+    at = reached["at"] if reached["at"] is not None else start + elapsed
+    return runs * steps / elapsed, runs * min(start_steps, steps) / (at - start)
 
 
 def _batch_worker(name: str, runs: list[int], steps: int, seed: int, barrier, results) -> None:
@@ -116,7 +134,10 @@ def single_rate(name: str, count: int, steps: int, seed: int) -> float:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100, help="R of the batch (default 100)")
-    parser.add_argument("--steps", type=int, default=2000, help="steps per run (default 2000)")
+    parser.add_argument("--steps", type=int, default=20000,
+                        help="steps per run (default 20000)")
+    parser.add_argument("--start-steps", type=int, default=2000,
+                        help="the start-up column's steps (default 2000)")
     parser.add_argument("--single-runs", type=int, default=2,
                         help="runs of R = 1 timed one by one (default 2)")
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (default 3)")
@@ -139,20 +160,24 @@ def main(argv=None) -> int:
     print(f"# {platform.python_implementation()} {platform.python_version()}, "
           f"{os.cpu_count()} CPUs")
     best_batch = {n: 0.0 for n in names}
+    best_start = {n: 0.0 for n in names}
     best_machine = {n: 0.0 for n in names}
     best_single = {n: 0.0 for n in names}
     for _ in range(args.rounds):
         for name in names:
             best_single[name] = max(best_single[name],
                                     single_rate(name, args.single_runs, args.steps, args.seed))
-            best_batch[name] = max(best_batch[name],
-                                   batch_rate(name, args.runs, args.steps, args.seed))
+            rate, start_rate = batch_rate(name, args.runs, args.steps, args.seed,
+                                          args.start_steps)
+            best_batch[name] = max(best_batch[name], rate)
+            best_start[name] = max(best_start[name], start_rate)
             best_machine[name] = max(best_machine[name],
                                      machine_rate(name, args.runs, args.steps, args.seed,
                                                   args.workers))
-    print(f"{'agent':<12} {'machine steps/s':>16} {'1 process':>12} {'R=1':>9} {'ratio':>7} "
-          f"{'scaling':>8}  goals (machine >= {GOAL_RATE:,}/s, 1 process / R=1 >= "
-          f"{GOAL_RATIO:g}x)")
+    start_label = f"first {args.start_steps:,}"
+    print(f"{'agent':<12} {'machine steps/s':>16} {'1 process':>12} {start_label:>12} "
+          f"{'R=1':>9} {'ratio':>7} {'scaling':>8}  goals (machine >= {GOAL_RATE:,}/s, "
+          f"1 process / R=1 >= {GOAL_RATIO:g}x)")
     failed = []
     for name in names:
         machine, rate, single = best_machine[name], best_batch[name], best_single[name]
@@ -161,8 +186,8 @@ def main(argv=None) -> int:
         verdict = "met" if ok_rate and ok_ratio else (
             "missed: " + ", ".join(w for w, ok in (("rate", ok_rate), ("ratio", ok_ratio))
                                    if not ok))
-        print(f"{name:<12} {machine:>16,.0f} {rate:>12,.0f} {single:>9,.0f} {ratio:>6.1f}x "
-              f"{machine / rate:>7.2f}x  {verdict}")
+        print(f"{name:<12} {machine:>16,.0f} {rate:>12,.0f} {best_start[name]:>12,.0f} "
+              f"{single:>9,.0f} {ratio:>6.1f}x {machine / rate:>7.2f}x  {verdict}")
         if name in goal_agents and not (ok_rate and ok_ratio):
             failed.append(name)
     if failed:

@@ -98,6 +98,10 @@ class PPR:
         self._episodes = np.zeros(self.n_runs, dtype=np.int64)
         self._rates = np.full((self.n_runs, 0), cfg.psi)
         self._rows = np.arange(self.n_runs)
+        self._per_entry = cfg.per_entry
+        self._per_use = cfg.schedule == "entry-use"
+        self._all_zero = not count_true(self._psi)  # every run's psi is 0 (no per-entry rates)
+        self._never = np.zeros(self.n_runs, dtype=bool)
 
     # -- probabilities -------------------------------------------------------------------
     @property
@@ -122,12 +126,14 @@ class PPR:
         """``(n_runs,)`` bool: rows whose stored advice is followed, given one uniform
         ``u[i]`` in ``[0, 1)`` per run. Under ``entry-use`` the followed entries decay.
         ``found``, when the caller has it, is ``entries >= 0`` (saves computing it again)."""
-        if self.config.per_entry:
+        if self._per_entry:
             follow = np.asarray(u) < self.probability(entries)
+        elif self._all_zero:  # every psi has decayed to 0: u < 0 nowhere
+            return self._never.copy()
         else:  # one psi per run: no per-entry lookup
             follow = np.asarray(u) < self._psi
             follow &= np.asarray(entries) >= 0 if found is None else found
-        if self.config.schedule == "entry-use" and count_true(follow):
+        if self._per_use and count_true(follow):
             rows = np.nonzero(follow)[0]
             cols = np.asarray(entries)[rows]
             self._rates[rows, cols] = np.maximum(self._rates[rows, cols] - self.config.decay,
@@ -163,6 +169,9 @@ class PPR:
             self._psi[runs] = np.maximum(cfg.psi - cfg.decay * done, cfg.floor)
         elif cfg.schedule == "episode-multiplicative":
             self._psi[runs] = np.maximum(cfg.psi * (1.0 - cfg.decay) ** done, cfg.floor)
+        else:
+            return
+        self._all_zero = not count_true(self._psi)
 
     def rates(self, run: int) -> np.ndarray:
         """The per-entry rates of one run (a copy; empty for per-episode schedules)."""

@@ -308,6 +308,43 @@ def test_rule_models_take_informative_advice_only():
 
 
 # -- broad --------------------------------------------------------------------------------
+def test_broad_lookup_is_the_rules_answer_else_the_clusters_as_advice_arrives():
+    # BroadAdvice.lookup against its specification, written with the two models' own lookups,
+    # while rules and single-state advice arrive (raw rows take the one-function plan, states
+    # given as feature columns the general path)
+    rng = np.random.default_rng(11)
+    runs = 4
+    clusters = KMeansAdvice(runs, 5, 3, n_init=1)
+    clusters.fit([ENC.normalize(np.column_stack([rng.uniform(-1.2, 0.6, 60),
+                                                 rng.uniform(-0.07, 0.07, 60)]))
+                  for _ in range(runs)], list(range(runs)))
+    model = BroadAdvice(RuleAdvice(runs, MC), clusters)
+    for step in range(60):
+        rows = np.column_stack([rng.uniform(-1.2, 0.6, runs), rng.uniform(-0.07, 0.07, runs)])
+        for states in (mc_states(rows),
+                       States(runs, features={"position": rows[:, 0], "velocity": rows[:, 1]},
+                              vector=ENC.normalize(rows))):
+            look = model.lookup(states)
+            by_rule, by_cluster = model.rules.lookup(states), clusters.lookup(states)
+            ruled = by_rule.entry >= 0
+            assert look.value.tolist() == np.where(ruled, by_rule.value,
+                                                   by_cluster.value).tolist()
+            assert look.entry.tolist() == np.where(ruled, by_rule.entry + clusters.n_entries,
+                                                   by_cluster.entry).tolist()
+            assert model.rule_covers(states).tolist() == ruled.tolist()
+        states = mc_states(rows)
+        model.lookup(states)
+        run = int(rng.integers(runs))
+        case = {"position": rows[run, 0], "velocity": rows[run, 1]}
+        name = HALF.classify(case).rule
+        if step % 3 == 0 and name is not None:  # a rule from the half knowledge base
+            model.record(np.array([run]), states, np.array([MC.actions.index(HALF.rule(name).action)]),
+                         rules=[handed(HALF, name)])
+        else:  # single-state advice, for the clusters
+            model.record(np.array([run]), states, np.array([int(rng.integers(3))]))
+    assert sum(len(kb.rules) for kb in model.rules.kbs) > 0 and (clusters.advice >= 0).any()
+
+
 def test_broad_advice_asks_rules_first_then_clusters():
     clusters = OnlineClusterAdvice(1, 3, radius=0.2)
     model = BroadAdvice(RuleAdvice(1, MC), clusters)

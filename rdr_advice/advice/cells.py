@@ -150,34 +150,48 @@ class CellIndex:
         last = self._last
         if last is not None and last[0] is states:
             return last[1]
-        if not self.names:
+        raw = states.raw
+        # raw rows hold numeric features as they are (the feature columns are their float64
+        # views); other kinds, or given feature columns, are encoded as the knowledge base
+        # encodes them
+        if states._features is None and raw is not None and self.numeric:
+            out = self.raw_cells(raw)
+        elif not self.names:
             out = np.zeros(states.n, dtype=np.int64)
         else:
-            raw = states.raw
-            # raw rows hold numeric features as they are (the feature columns are their
-            # float64 views); other kinds, or given feature columns, are encoded as the
-            # knowledge base encodes them
-            if states._features is None and raw is not None and self._numeric:
-                columns = self._views.get(id(raw))
-                if columns is None or columns[0] is not raw:
-                    # agents alternate between a few row buffers: keep their column views
-                    if len(self._views) > 8:
-                        self._views.clear()
-                    columns = self._views[id(raw)] = (raw, [raw[:, j] for j in self._columns])
-                columns = columns[1]
-            else:
-                encoded, _ = self.schema.encode_columns(states.features, self.names)
-                columns = [encoded[n] for n in self.names]
-            out = None
-            for search, radix, col in zip(self._searches, self._radix, columns):
-                cell = search(col, "right")  # a fresh int array
-                if radix is not None:
-                    cell *= radix
-                if out is None:
-                    out = cell
-                else:
-                    out += cell
+            encoded, _ = self.schema.encode_columns(states.features, self.names)
+            out = self._combine([encoded[n] for n in self.names])
         self._last = (states, out)
+        return out
+
+    @property
+    def numeric(self) -> bool:
+        """Whether every feature cut is numeric (its cells come straight from raw rows)."""
+        return self._numeric
+
+    def raw_cells(self, raw: np.ndarray) -> np.ndarray:
+        """``(n,)`` int: the flat cell of every raw row ``(n, d)`` of an index whose features
+        are all numeric (:attr:`numeric`); not cached."""
+        if not self.names:
+            return np.zeros(raw.shape[0], dtype=np.int64)
+        columns = self._views.get(id(raw))
+        if columns is None or columns[0] is not raw:
+            # agents alternate between a few row buffers: keep their column views
+            if len(self._views) > 8:
+                self._views.clear()
+            columns = self._views[id(raw)] = (raw, [raw[:, j] for j in self._columns])
+        return self._combine(columns[1])
+
+    def _combine(self, columns) -> np.ndarray:
+        out = None
+        for search, radix, col in zip(self._searches, self._radix, columns):
+            cell = search(col, "right")  # a fresh int array
+            if radix is not None:
+                cell *= radix
+            if out is None:
+                out = cell
+            else:
+                out += cell
         return out
 
     def representatives(self) -> dict[str, np.ndarray] | None:

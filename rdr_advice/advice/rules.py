@@ -153,6 +153,17 @@ class RuleAdvice(AdviceModel):
         """A count of the changes of the runs' rules (a new value after every change)."""
         return self._version
 
+    def _raw_tables(self):
+        """``(cells, values, entries, rowbase)`` for looking up batches of raw rows while the
+        rules stand (``cells(states)`` the flat cells of the rows, shared with other users of
+        the same index; a row's answer sits at ``rowbase + cell``), or ``None`` when the rules
+        are not tabulated or their features are not all numeric."""
+        tables = self._cell_tables()
+        if tables is None or not tables[0].numeric:
+            return None
+        index, values, entries, rowbase = tables
+        return index.cells, values, entries, rowbase
+
     def lookup(self, states, actions=None):
         self._check_batch(states)
         tables = self._cell_tables()
