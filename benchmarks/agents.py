@@ -22,8 +22,9 @@ fitting k-means, is not timed). Rounds are interleaved and each measurement's be
 counts, so a moment of load from other processes does not decide a ratio.
 
 The budget: a paper-scale mountain-car run (500 episodes) takes about 200,000 steps per run
-(202,000 for bpa-r in docs/results.md's grid), so the default 20,000 steps are a tenth of one,
-start-up included. ``--steps 2000`` measures the start-up alone.
+(201,947 on average for bpa-r in a run of the full grid, ``rdr-advice experiment
+mountain-car``), so the default 20,000 steps are a tenth of one, start-up included.
+``--steps 2000`` measures the start-up alone.
 
 Goals (issue 4): with R = 100, at least 1,000,000 agent steps per second in total on this
 2-core machine (the machine figure), and at least 10x the same agents run one by one (the
