@@ -520,6 +520,9 @@ class TabularAgent:
                         shown = taken
                     if taken >= step_budget:
                         break
+            if bar is not None:
+                reached = int(done_eps.min()) if not by_steps else batch_steps + t
+                bar.update(max(0, min(reached, budget) - shown))
         except KeyboardInterrupt as stop:
             # a stop from outside (Ctrl-C, a person quitting the trainer) keeps what finished;
             # a signal that landed between two records of an episode end may leave them
@@ -528,17 +531,10 @@ class TabularAgent:
                 stop.result = finish(partial=True)
             except Exception:
                 stop.result = None
+            raise
+        finally:
             if bar is not None:
                 bar.close()
-            raise
-        except BaseException:
-            if bar is not None:
-                bar.close()
-            raise
-        if bar is not None:
-            reached = int(done_eps.min()) if not by_steps else batch_steps + t
-            bar.update(max(0, min(reached, budget) - shown))
-            bar.close()
         return finish(partial=by_steps)
 
     def _evaluate(self, states, action, source, reward, ppr_u, answer, t, done_eps, ep_steps,

@@ -310,8 +310,8 @@ def test_rule_models_take_informative_advice_only():
 # -- broad --------------------------------------------------------------------------------
 def test_broad_lookup_is_the_rules_answer_else_the_clusters_as_advice_arrives():
     # BroadAdvice.lookup against its specification, written with the two models' own lookups,
-    # while rules and single-state advice arrive (raw rows take the one-function plan, states
-    # given as feature columns the general path)
+    # while rules and single-state advice arrive, for states from raw rows and from feature
+    # columns
     rng = np.random.default_rng(11)
     runs = 4
     clusters = KMeansAdvice(runs, 5, 3, n_init=1)

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .base import INFORMATIVE, ZERO, AdviceModel, Lookup, count_true, select
-from .clusters import KMeansAdvice, _ClusterAdvice
+from .clusters import _ClusterAdvice
 from .rules import RuleAdvice
 
 __all__ = ["BroadAdvice"]
@@ -47,7 +47,6 @@ class BroadAdvice(AdviceModel):
         self.advice_type = INFORMATIVE
         self._ruled: tuple | None = None  # the last batch, the rules' version, where they answer
         self._offset = np.array(clusters.n_entries, dtype=np.int64)  # rule entries come after
-        self._fast: tuple | None = None  # (the models' versions, the lookup plan made for them)
 
     @property
     def n_entries(self) -> int:
@@ -55,59 +54,15 @@ class BroadAdvice(AdviceModel):
 
     def lookup(self, states, actions=None):
         self._check_batch(states)
-        if states.raw is not None and states._features is None:
-            fast = self._plan()
-            if fast is not None:
-                return fast(states)
         by_rule = self.rules.lookup(states)
         ruled = by_rule.entry >= ZERO
-        self._ruled = (states, self.rules.version, ruled)
+        self._ruled = (states, self.rules.version, ruled)  # for rule_covers of this batch
         shifted = by_rule.entry + self._offset
         if count_true(ruled) == ruled.shape[0]:
             return Lookup(by_rule.value, shifted)
         by_cluster = self.clusters.lookup(states)
         return Lookup(select(ruled, by_rule.value, by_cluster.value),
                       select(ruled, shifted, by_cluster.entry))
-
-    def _plan(self):
-        """The lookup of raw-row batches as one function over the models' current tables (the
-        same answers as the general path, with fewer calls per step), or ``None`` where it does
-        not apply: rules that are not tabulated over numeric features, or clusters other than
-        k-means fitted for every run. Made again after the rules or the centres change."""
-        clusters = self.clusters
-        if not isinstance(clusters, KMeansAdvice):
-            return None
-        key = (self.rules.version, clusters.fits)
-        if self._fast is not None and self._fast[0] == key:
-            return self._fast[1]
-        self._fast = (key, self._make_plan(key[0]))
-        return self._fast[1]
-
-    def _make_plan(self, version: int):
-        clusters = self.clusters
-        tables = self.rules._raw_tables()
-        if tables is None or not clusters._everywhere_true:
-            return None
-        cells, values, entries, rowbase = tables
-        assign, cluster_rows = clusters._assign, clusters._rowbase
-        advice, entry_of, fitted = clusters._advice, clusters._entry_of, clusters._fitted
-        offset, n = self._offset, self.n_runs
-
-        def lookup(states):
-            flat = cells(states) + rowbase
-            rule_value, rule_entry = values[flat], entries[flat]
-            ruled = rule_entry >= ZERO
-            self._ruled = (states, version, ruled)
-            shifted = rule_entry + offset
-            if count_true(ruled) == n:
-                return Lookup(rule_value, shifted)
-            cluster, _ = assign(states.vector)
-            clusters._last = (states, (cluster, fitted))  # for a record of the same batch
-            at = cluster + cluster_rows
-            return Lookup(select(ruled, rule_value, advice[at]),
-                          select(ruled, shifted, entry_of[at]))
-
-        return lookup
 
     def rule_covers(self, states) -> np.ndarray:
         """``(n,)`` bool: where a rule (not a cluster) answers (the array of the last
@@ -124,22 +79,23 @@ class BroadAdvice(AdviceModel):
         m = runs.shape[0]
         with_rule = ([] if rules is None
                      else [j for j in range(m) if rules[j] is not None])
-        offset = self.clusters.n_entries
         if not with_rule:  # single states only (a state-based user): all to the clusters
             return self.clusters.record(runs, states, advice)
         if len(with_rule) == m:  # rules only
-            got = self.rules.record(runs, states, advice, rules=rules)
-            return np.where(got >= 0, got + offset, -1)
+            return self._rule_entries(self.rules.record(runs, states, advice, rules=rules))
         entries = np.full(m, -1, dtype=np.int64)
         picked = np.asarray(with_rule, dtype=np.int64)
-        got = self.rules.record(runs[picked], states, advice[picked],
-                                rules=[rules[j] for j in with_rule])
-        entries[picked] = np.where(got >= 0, got + offset, -1)
+        entries[picked] = self._rule_entries(self.rules.record(
+            runs[picked], states, advice[picked], rules=[rules[j] for j in with_rule]))
         single = np.ones(m, dtype=bool)
         single[picked] = False
         single = single.nonzero()[0]
         entries[single] = self.clusters.record(runs[single], states, advice[single])
         return entries
+
+    def _rule_entries(self, got: np.ndarray) -> np.ndarray:
+        """The rule model's entry ids as this model's (after the clusters'; -1 stays)."""
+        return np.where(got >= 0, got + self._offset, -1)
 
     def describe_entry(self, run, entry):
         if entry >= self.clusters.n_entries:

@@ -89,7 +89,7 @@ def condition_constants(condition) -> dict[str, frozenset[float]] | None:
 def kb_constants(kb) -> dict[str, frozenset[float]] | None:
     """Feature name -> the constants the rules of ``kb`` compare it with (``None`` when some
     condition is not a comparison of single features with constants)."""
-    merged: dict[str, frozenset[float]] = {}
+    merged: Mapping[str, frozenset[float]] = {}
     for rule in kb.rules:
         merged = with_constants(merged, rule.condition)
         if merged is None:
@@ -98,14 +98,20 @@ def kb_constants(kb) -> dict[str, frozenset[float]] | None:
 
 
 def with_constants(constants: Mapping[str, frozenset[float]], condition
-                   ) -> dict[str, frozenset[float]] | None:
+                   ) -> Mapping[str, frozenset[float]] | None:
     """``constants`` (of :func:`kb_constants`) with those of one more rule's ``condition``
     (``None`` when that condition is not a comparison of single features with constants)."""
     found = condition_constants(condition)
-    if found is None:
-        return None
+    return None if found is None else join_constants(constants, found)
+
+
+def join_constants(constants: Mapping[str, frozenset[float]],
+                   more: Mapping[str, frozenset[float]]) -> Mapping[str, frozenset[float]]:
+    """The constants of both, per feature (``constants`` itself when ``more`` adds none)."""
+    if all(values <= constants.get(name, frozenset()) for name, values in more.items()):
+        return constants
     merged = dict(constants)
-    for name, values in found.items():
+    for name, values in more.items():
         old = merged.get(name)
         merged[name] = values if old is None else old | values
     return merged
@@ -154,8 +160,8 @@ class CellIndex:
         # raw rows hold numeric features as they are (the feature columns are their float64
         # views); other kinds, or given feature columns, are encoded as the knowledge base
         # encodes them
-        if states._features is None and raw is not None and self.numeric:
-            out = self.raw_cells(raw)
+        if states._features is None and raw is not None and self._numeric:
+            out = self._raw_cells(raw)
         elif not self.names:
             out = np.zeros(states.n, dtype=np.int64)
         else:
@@ -164,14 +170,9 @@ class CellIndex:
         self._last = (states, out)
         return out
 
-    @property
-    def numeric(self) -> bool:
-        """Whether every feature cut is numeric (its cells come straight from raw rows)."""
-        return self._numeric
-
-    def raw_cells(self, raw: np.ndarray) -> np.ndarray:
+    def _raw_cells(self, raw: np.ndarray) -> np.ndarray:
         """``(n,)`` int: the flat cell of every raw row ``(n, d)`` of an index whose features
-        are all numeric (:attr:`numeric`); not cached."""
+        are all numeric; not cached."""
         if not self.names:
             return np.zeros(raw.shape[0], dtype=np.int64)
         columns = self._views.get(id(raw))

@@ -132,8 +132,6 @@ class KMeansAdvice(_ClusterAdvice):
         self._centers: np.ndarray | None = None
         self._by_coordinate: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._fitted = np.zeros(self.n_runs, dtype=bool)
-        self.fits = 0
-        """How many times a run was fitted (a new value whenever the centres change)."""
 
     @property
     def centers(self) -> np.ndarray | None:
@@ -165,7 +163,6 @@ class KMeansAdvice(_ClusterAdvice):
                               f"{self._centers.shape[2]}")
         self._centers[run] = km.cluster_centers_
         self._fitted[run] = True
-        self.fits += 1
         self._last = None
         self._by_coordinate = None
         self._everywhere, self._everywhere_true = self._fitted, bool(self._fitted.all())

@@ -26,12 +26,16 @@ batch.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Mapping
+
 import numpy as np
 
 from ..errors import ConfigError, CornerstoneConflict
 from ..checks import positive_int
 from .base import INFORMATIVE, AdviceModel, HandedRule, Lookup, check_advice_type
-from .cells import cell_index, conclude_table, kb_constants, with_constants
+from .cells import (cell_index, conclude_table, condition_constants, join_constants,
+                    kb_constants, with_constants)
 
 __all__ = ["RuleAdvice", "rule_region"]
 
@@ -63,16 +67,6 @@ class _Tree:
     def classify(self, columns) -> np.ndarray:
         """Per row, the depth-first position of the concluding rule (``-1``: the root)."""
         return self.kb.conclude_batch(columns)
-
-
-def _joined(union: dict, constants: dict) -> dict:
-    """``union`` with ``constants`` added (the same dict when nothing is new)."""
-    if all(values <= union.get(name, frozenset()) for name, values in constants.items()):
-        return union
-    out = dict(union)
-    for name, values in constants.items():
-        out[name] = out.get(name, frozenset()) | values
-    return out
 
 
 def _signature(block) -> tuple:
@@ -117,12 +111,12 @@ class RuleAdvice(AdviceModel):
         # cell tables: per run the constants of its rules, whether its table is stale, and the
         # tables (the shared cell index, flat per-run values and entries); see the docstring
         self._constants = [kb_constants(one) for one in self.kbs]
-        self._union: dict[str, frozenset[float]] | None = None  # of all runs' constants
+        self._union: Mapping[str, frozenset[float]] | None = None  # of all runs' constants
         self._stale = set(range(self.n_runs))
         self._tables: tuple | None = None
         self._version = 0
         self._parsed: dict = {}  # condition text of handed rules -> its Condition
-        self._positions_by_signature: dict = {}  # tree signature -> its cell positions
+        self._by_signature: dict = {}  # (tree signature, root action) -> cell positions, actions
         self.conflicts_exempted = 0
         """How many cornerstone cases changed conclusion because of exempted conflicts."""
         self.refused = 0
@@ -153,17 +147,6 @@ class RuleAdvice(AdviceModel):
         """A count of the changes of the runs' rules (a new value after every change)."""
         return self._version
 
-    def _raw_tables(self):
-        """``(cells, values, entries, rowbase)`` for looking up batches of raw rows while the
-        rules stand (``cells(states)`` the flat cells of the rows, shared with other users of
-        the same index; a row's answer sits at ``rowbase + cell``), or ``None`` when the rules
-        are not tabulated or their features are not all numeric."""
-        tables = self._cell_tables()
-        if tables is None or not tables[0].numeric:
-            return None
-        index, values, entries, rowbase = tables
-        return index.cells, values, entries, rowbase
-
     def lookup(self, states, actions=None):
         self._check_batch(states)
         tables = self._cell_tables()
@@ -182,7 +165,7 @@ class RuleAdvice(AdviceModel):
             if added is not None and self._constants[r] is not None:
                 self._constants[r] = with_constants(self._constants[r], added)
                 if self._union is not None and self._constants[r] is not None:
-                    self._union = _joined(self._union, self._constants[r])
+                    self._union = join_constants(self._union, condition_constants(added))
                 else:
                     self._union = None
             else:
@@ -200,11 +183,7 @@ class RuleAdvice(AdviceModel):
         if any(c is None for c in self._constants):
             return None
         if self._union is None:
-            union: dict[str, set[float]] = {}
-            for constants in self._constants:
-                for name, values in constants.items():
-                    union.setdefault(name, set()).update(values)
-            self._union = {n: frozenset(v) for n, v in union.items()}
+            self._union = functools.reduce(join_constants, self._constants, {})
         index = cell_index(self.schema, self._union)
         if self._tables is None or self._tables[0] is not index:
             if index.n_cells * self.n_runs > (1 << 22):
@@ -217,7 +196,7 @@ class RuleAdvice(AdviceModel):
             self._stale = set(range(self.n_runs))
         index, values, entries, _ = self._tables
         size = index.n_cells
-        by_signature = self._positions_by_signature
+        by_signature = self._by_signature
         if by_signature.get("index") is not index:
             by_signature.clear()
             by_signature["index"] = index
