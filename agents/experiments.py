@@ -13,39 +13,59 @@ from collections.abc import Callable
 from rdr_advice.agent_names import resolve_agent
 from rdr_advice.experiments.records import RunRecord
 from rdr_advice.experiments.runner import Unit
+from rdr_advice.experiments.spec import experiment
+from rdr_advice.ppr import PPRConfig
 
-__all__ = ["run_unit", "ROBOT_ENV"]
-
-ROBOT_ENV = "rdr_advice/DomesticRobot-v0"
+__all__ = ["run_unit"]
 
 
 def run_unit(unit: Unit, progress: Callable[[int], None] | None = None) -> list[RunRecord]:
     """Train ``unit`` and return one record per run, in the unit's run order.
 
-    ``progress``, when given, is called with each increment of the unit's finished
-    run-episodes (episodes summed over its runs; a batch reports its slowest run's episodes
-    times its number of runs)."""
-    if unit.env == ROBOT_ENV:
-        from .dqn import run_robot
-
-        records = []
-        for run in unit.runs:
-            steps, reward, interactions = run_robot(unit.key, seed=unit.seed, run=run,
-                                                    episodes=unit.episodes, progress=progress)
-            records.append(RunRecord.from_arrays(unit.key, run, unit.seed, steps, reward,
-                                                 interactions))
-        return records
+    The unit's experiment configuration (:meth:`~rdr_advice.experiments.spec.Experiment.setup`)
+    gives the PPR parameters and, for the robot, the named robot
+    set-up of :data:`agents.dqn.ROBOT_SETUPS`; a variant key (``pi-r@constant``) trains its
+    base agent with the variant's changes; ``unit.greedy_every`` is the greedy evaluation period
+    (``None``: none). ``progress``, when given, is called with each
+    increment of the unit's finished run-episodes (episodes summed over its runs; a batch
+    reports its slowest run's episodes times its number of runs)."""
+    exp = experiment(unit.experiment)
+    setup = exp.setup(unit.setup)
+    base, variant = exp.agent(unit.key)
+    ppr = dict(setup.ppr)
+    learner = dict(setup.learner)
+    if variant is not None:
+        ppr.update(variant.ppr)
+        learner.update(variant.learner)
+    if "robot" in learner:
+        return _robot_unit(unit, base, PPRConfig(**ppr), learner, unit.greedy_every, progress)
     from .factory import build_tabular_agent
 
-    agent = build_tabular_agent(unit.env, resolve_agent(unit.key), seed=unit.seed, runs=unit.runs)
+    agent = build_tabular_agent(unit.env, resolve_agent(base), seed=unit.seed, runs=unit.runs,
+                                ppr=PPRConfig(**ppr))
     width = len(unit.runs)
     try:
-        result = agent.train(unit.episodes, progress=(
+        result = agent.train(unit.episodes, greedy_every=unit.greedy_every, progress=(
             (lambda n: progress(n * width)) if progress is not None else False))
     finally:
-        close = getattr(agent, "close", None)
-        if close is not None:
-            close()
-    return [RunRecord.from_arrays(unit.key, run, unit.seed, result.steps[i], result.rewards[i],
-                                  result.interactions[i])
-            for i, run in enumerate(result.runs)]
+        agent.env.close()
+    return [RunRecord.from_result(unit.key, unit.seed, result, i)
+            for i in range(len(result.runs))]
+
+
+def _robot_unit(unit: Unit, base: str, ppr: PPRConfig, learner: dict, greedy_every,
+                progress) -> list[RunRecord]:
+    from dataclasses import replace
+
+    from .dqn import ROBOT_SETUPS, run_robot
+
+    config = replace(ROBOT_SETUPS[learner.pop("robot")], ppr=ppr)
+    if "n_clusters" in learner:
+        config = replace(config, clusters=replace(config.clusters,
+                                                  n_clusters=learner.pop("n_clusters")))
+    records = []
+    for run in unit.runs:
+        result = run_robot(base, seed=unit.seed, run=run, episodes=unit.episodes, config=config,
+                           progress=progress, greedy_every=greedy_every)
+        records.append(RunRecord.from_result(unit.key, unit.seed, result, 0))
+    return records

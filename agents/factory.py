@@ -215,9 +215,13 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
                                                                           cluster_model)
         if advice == EVALUATIVE and spec.kind in ("rule", "broad"):
             raise ConfigError(f"the {spec.kind} agent takes informative advice only")
+        def greedy_env(ids):
+            return make_batch_env(env_id, ids, seed, max_episode_steps=config.max_episode_steps,
+                                  purpose="greedy")
+
         return TabularAgent(env, seed=seed, config=config, runs=runs, advice_model=model,
                             user=user, ppr=ppr, advice_type=advice,
-                            log_interactions=log_interactions)
+                            log_interactions=log_interactions, greedy_env=greedy_env)
     except BaseException:
         env.close()
         raise

@@ -24,7 +24,7 @@ from rdr_advice.errors import ConfigError
 __all__ = ["RunStreams", "run_seed_sequence", "run_int_seed", "PURPOSES"]
 
 #: the independent streams of one run, by purpose (the second element of the spawn key)
-PURPOSES = {"agent": 0, "env": 1, "clusters": 2, "trainer": 3}
+PURPOSES = {"agent": 0, "env": 1, "clusters": 2, "trainer": 3, "greedy": 4}
 
 
 def _check_seed(seed) -> int:

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -137,6 +137,13 @@ class TrainingResult:
     advice, source (``"state"`` or ``"rule"``) and the handed-over rule. ``episodes_done[i]``
     is the number of recorded episodes of run ``i``; after a step-budget training the columns
     past it hold ``-1`` (``nan`` for rewards).
+
+    ``reuse_probability`` (``(R, episodes)`` float, persistent agents) is, per episode, the mean
+    over the steps on which the advice model held advice of the probability that PPR followed
+    it (``nan`` for an episode without such a step). With greedy evaluation
+    (``train(greedy_every=N)``), ``greedy_at`` lists the numbers of finished training episodes
+    after which each run played one greedy episode (no advice, no exploration, no learning),
+    and ``greedy_steps`` / ``greedy_rewards`` (``(R, len(greedy_at))``) hold what they scored.
     """
 
     runs: tuple[int, ...]
@@ -148,6 +155,10 @@ class TrainingResult:
     interaction_log: list[dict] | None = None
     episodes_done: np.ndarray | None = None
     info: dict = field(default_factory=dict)
+    reuse_probability: np.ndarray | None = None
+    greedy_at: tuple[int, ...] = ()
+    greedy_steps: np.ndarray | None = None
+    greedy_rewards: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.episodes_done is None:
@@ -193,14 +204,18 @@ class TabularAgent:
     unassisted or non-persistent agents (a :class:`NoAdvice`), else a persistent model of ``R``
     runs. ``user``: ``None`` for unassisted agents. ``ppr``: the reuse schedule (default: PPR
     with psi 0.8 decaying 0.05 per episode). ``log_interactions``: keep every interaction in the
-    result's ``interaction_log``.
+    result's ``interaction_log``. ``greedy_env``: a factory of the environments greedy
+    evaluation plays in (``greedy_env(ids)`` -> a :class:`BatchEnv` with one environment per
+    id, seeded from the ``"greedy"`` streams).
     """
 
     def __init__(self, env: BatchEnv, *, seed: int, config: QLearningConfig | None = None,
                  runs: Sequence[int] | None = None, advice_model: AdviceModel | None = None,
                  user: User | None = None, ppr: PPRConfig | None = None,
-                 advice_type: str = INFORMATIVE, log_interactions: bool = False) -> None:
+                 advice_type: str = INFORMATIVE, log_interactions: bool = False,
+                 greedy_env: Callable[[Sequence[int]], BatchEnv] | None = None) -> None:
         self.env = env
+        self.greedy_env = greedy_env
         self.config = config if config is not None else QLearningConfig()
         if not isinstance(self.config, QLearningConfig):
             raise ConfigError(f"config must be a QLearningConfig, got {type(self.config).__name__}")
@@ -253,6 +268,53 @@ class TabularAgent:
         keys = self.discretizer(raw)
         return self.q[np.arange(self.n_runs), keys].argmax(axis=1)
 
+    def greedy_evaluation(self, tables: Sequence[tuple[int, int, np.ndarray]]) -> dict:
+        """Play one greedy episode per kept Q-table; returns the ``greedy_at``,
+        ``greedy_steps`` and ``greedy_rewards`` fields of a :class:`TrainingResult`.
+
+        ``tables`` holds ``(row, episodes, q)``: run row ``row``'s ``(S, A)`` Q-table after
+        ``episodes`` training episodes. All the episodes are played at once, one environment
+        each, from ``greedy_env(ids)`` with id ``run * 100_000 + k`` for the ``k``-th table of
+        that run (so each evaluation of a run starts from its own seeded state, the same for
+        the same seed). The action is the first best of ``q`` (no noise, no advice); an episode
+        ends as the environment ends it (its episode limit included). Rows that kept fewer
+        tables than others (step-budget training) hold -1 steps and nan rewards.
+        """
+        at = tuple(sorted({episodes for _, episodes, _ in tables}))
+        steps = np.full((self.n_runs, len(at)), -1, dtype=np.int64)
+        rewards = np.full((self.n_runs, len(at)), np.nan)
+        if not tables:
+            return {"greedy_at": at, "greedy_steps": steps, "greedy_rewards": rewards}
+        column = {episodes: k for k, episodes in enumerate(at)}
+        rows = np.array([row for row, _, _ in tables], dtype=np.int64)
+        cols = np.array([column[episodes] for _, episodes, _ in tables], dtype=np.int64)
+        q = np.stack([table for _, _, table in tables])  # (M, S, A)
+        ids = [self.runs[row] * 100_000 + col for row, col in zip(rows, cols)]
+        env = self.greedy_env(ids)
+        try:
+            M = len(tables)
+            length = np.zeros(M, dtype=np.int64)
+            total = np.zeros(M)
+            running = np.ones(M, dtype=bool)
+            everyone = np.arange(M)
+            raw = env.reset()
+            while running.any():
+                action = q[everyone, self.discretizer(raw)].argmax(axis=1)
+                raw, reward, terminated, truncated = env.step(action)
+                length += running
+                total += np.where(running, reward, 0.0)
+                done = terminated | truncated
+                running &= ~done
+                if done.any():
+                    raw = env.restart(done).copy()
+                else:
+                    raw = raw.copy()
+        finally:
+            env.close()
+        steps[rows, cols] = length
+        rewards[rows, cols] = total
+        return {"greedy_at": at, "greedy_steps": steps, "greedy_rewards": rewards}
+
     def _blocks(self, advised: bool):
         """The next block of uniforms, turned into per-step arrays (step-major, contiguous):
         explore flags (for ``advised`` agents: the SOURCE_* code of the epsilon-greedy choice),
@@ -294,7 +356,7 @@ class TabularAgent:
 
     # -- training ------------------------------------------------------------------------
     def train(self, episodes: int | None = None, *, steps: int | None = None,
-              progress=False) -> TrainingResult:
+              progress=False, greedy_every: int | None = None) -> TrainingResult:
         """Train every run for ``episodes`` episodes, or for a budget of ``steps`` agent steps
         per run (exactly one of the two); returns the per-episode results.
 
@@ -305,9 +367,20 @@ class TabularAgent:
         ``KeyboardInterrupt`` (or a subclass, e.g. a person quitting the trainer) raised while
         training leaves with the finished episodes' result as its ``result`` attribute (the
         columns past a run's last finished episode hold -1, nan for rewards).
+
+        ``greedy_every=N``: after every ``N`` finished episodes of a run, its Q-table is kept,
+        and once training ends each kept table plays one greedy episode (first best action, no
+        advice, no exploration, no learning) in a separate environment whose starts come from
+        the run's ``"greedy"`` streams (:meth:`greedy_evaluation`); the result's ``greedy_at``,
+        ``greedy_steps`` and ``greedy_rewards`` hold them. Training itself is unchanged.
         """
         if (episodes is None) == (steps is None):
             raise ConfigError("train() needs exactly one of episodes= and steps=")
+        if greedy_every is not None:
+            positive_int("greedy_every", greedy_every)
+            if self.greedy_env is None:
+                raise ConfigError("greedy evaluation needs the agent's greedy_env (an "
+                                  "environment factory; build_tabular_agent gives one)")
         budget = episodes if steps is None else steps
         label = "episodes" if steps is None else "steps"
         positive_int(label, budget)
@@ -358,12 +431,21 @@ class TabularAgent:
         ended_at: list[int] = []
         ended_inter: list[np.ndarray] = []
         ended_reuse: list[np.ndarray] = []
+        ended_cover: list[np.ndarray] = []
+        ended_prob: list[np.ndarray] = []
+        kept_tables: list[tuple[int, int, np.ndarray]] = []  # (row, episodes, Q) for greedy runs
         ended_return: list[np.ndarray] = []
         ep_start = np.zeros(R, dtype=np.int64)  # the step count g at which each episode began
         g = 0
         ep_return = np.zeros(R)
         ep_inter = np.zeros(R, dtype=np.int64)  # running totals over all episodes
         ep_reuse = np.zeros(R, dtype=np.int64)
+        # steps on which the model held advice, and the summed probability of following it
+        # (running totals; per-episode schedules add psi x covered steps at each episode end)
+        ep_cover = np.zeros(R, dtype=np.int64)
+        ep_prob = np.zeros(R)
+        cover_mark = np.zeros(R, dtype=np.int64)
+        tracking = (ep_cover, ep_prob) if persistent else None
         done_eps = np.zeros(R, dtype=np.int64)
         active = np.ones(R, dtype=bool)
         all_active = True
@@ -378,20 +460,34 @@ class TabularAgent:
             # past a run's last finished episode hold -1 (nan for rewards)
             width = int(done_eps.max(initial=0)) if partial else episodes
             recorded = np.minimum(done_eps, width)
-            out = _episode_table(R, width, ended_rows, ended_at, ended_inter, ended_reuse,
+            totals = {"interactions": ended_inter, "reuses": ended_reuse}
+            if persistent:
+                totals.update(covered=ended_cover, probability=ended_prob)
+            out = _episode_table(R, width, ended_rows, ended_at, totals,
                                  ended_return if constant_reward is None else None,
                                  constant_reward)
+            reuse_probability = None
+            if persistent:
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    reuse_probability = np.where(out["covered"] > 0,
+                                                 out["probability"] / out["covered"], np.nan)
             if partial:
                 missing = np.arange(width)[None, :] >= recorded[:, None]
                 out["steps"][missing] = -1
                 out["interactions"][missing] = -1
                 out["reuses"][missing] = -1
                 out["rewards"][missing] = np.nan
+                if reuse_probability is not None:
+                    reuse_probability[missing] = np.nan
+            greedy = {}
+            if greedy_every is not None and not partial:
+                greedy = self.greedy_evaluation(kept_tables)
             return TrainingResult(self.runs, out["steps"], out["rewards"], out["interactions"],
                                   out["reuses"], self.q.copy(), log, episodes_done=recorded,
                                   info={"config": asdict(cfg), "ppr": asdict(ppr.config),
                                         "advice_type": self.advice_type, "seed": self.seed,
-                                        "batch_steps": batch_steps + t})
+                                        "batch_steps": batch_steps + t},
+                                  reuse_probability=reuse_probability, **greedy)
 
         raw = env.reset()
         key = disc(raw)
@@ -418,6 +514,9 @@ class TabularAgent:
                         stored = model.lookup(states)
                         covered = stored.entry >= ZERO
                         follow = ppr.reuse(stored.entry, ppr_b[t], found=covered)
+                        ep_cover += covered
+                        if uses_ppr_rates:
+                            ep_prob += ppr.last_probability
                         if count(follow):
                             if not all_active:
                                 follow &= active
@@ -460,7 +559,8 @@ class TabularAgent:
                 if evaluative_user:
                     reward_now = self._evaluate(states, action, source, reward, ppr_b[t], answer,
                                                 t, done_eps, ep_steps, names, log, active,
-                                                all_active, ep_inter, ep_reuse, constant_reward)
+                                                all_active, ep_inter, ep_reuse, constant_reward,
+                                                tracking)
                 else:
                     reward_now = reward
 
@@ -493,11 +593,21 @@ class TabularAgent:
                     ended_at.append(g)
                     ended_inter.append(ep_inter[rr])
                     ended_reuse.append(ep_reuse[rr])
+                    if persistent:
+                        if not uses_ppr_rates:  # psi was the same on every step of the episode
+                            ep_prob[rows] += ppr.psi[rows] * (ep_cover[rows] - cover_mark[rows])
+                            cover_mark[rows] = ep_cover[rows]
+                        ended_cover.append(ep_cover[rr])
+                        ended_prob.append(ep_prob[rr])
                     if constant_reward is None:
                         ended_return.append(ep_return[rr])
                         ep_return[rows] = 0.0
                     done_eps[rows] += 1
                     ep_start[rows] = g
+                    if greedy_every is not None:
+                        for row in rr[done_eps[rr] % greedy_every == 0]:
+                            kept_tables.append((int(row), int(done_eps[row]),
+                                                self.q[row].copy()))
                     ppr.end_episode(rr)
                     raw_next = env.restart(done)
                     key_next = disc(raw_next)  # every row: the same keys where nothing restarted
@@ -538,7 +648,8 @@ class TabularAgent:
         return finish(partial=by_steps)
 
     def _evaluate(self, states, action, source, reward, ppr_u, answer, t, done_eps, ep_steps,
-                  names, log, active, all_active, ep_inter, ep_reuse, constant_reward):
+                  names, log, active, all_active, ep_inter, ep_reuse, constant_reward,
+                  tracking):
         """Evaluative advice on the action just taken: the user's judgement where given, else a
         stored judgement with PPR probability; returns the shaped reward."""
         model, ppr = self.advice_model, self.ppr
@@ -566,6 +677,11 @@ class TabularAgent:
                     ppr.advised(picked, entries)
         if stored is not None:
             follow = ppr.reuse(stored.entry, ppr_u, found=covered)
+            if tracking is not None:
+                cover, prob = tracking
+                cover += covered
+                if ppr.config.per_entry:
+                    prob += ppr.last_probability
             if any_given:
                 follow = np.greater(follow, given)  # followed and not judged anew (bools)
             if not all_active:
@@ -596,23 +712,24 @@ class TabularAgent:
             log.append(record)
 
 
-def _episode_table(R: int, width: int, rows: list, at: list, inter: list, reuse: list,
+def _episode_table(R: int, width: int, rows: list, at: list, totals: dict[str, list],
                    returns: list | None, constant_reward: float | None) -> dict:
     """The ``(R, width)`` per-episode tables from the episode-end events of :meth:`train`.
 
     Event ``k`` says that the runs ``rows[k]`` ended an episode when the step count was
-    ``at[k]``, with the running totals ``inter[k]`` and ``reuse[k]`` (and, for varying rewards,
-    the episodes' returns ``returns[k]``). A run's episodes are its events in order; an
-    episode's length and counts are the differences of its event from the run's previous one.
+    ``at[k]``, with the running totals ``totals[name][k]`` of those rows (interactions, reuses,
+    ...) and, for varying rewards, the episodes' returns ``returns[k]``. A run's episodes are
+    its events in order; an episode's length and counts are the differences of its event from
+    the run's previous one. Returns ``steps``, ``rewards`` and one table per name of ``totals``
+    (integer totals give int64 tables, others float).
     """
     steps = np.zeros((R, width), dtype=np.int64)
     rewards = np.zeros((R, width))
-    interactions = np.zeros((R, width), dtype=np.int64)
-    reuses = np.zeros((R, width), dtype=np.int64)
+    tables = {name: np.zeros((R, width), dtype=np.int64 if events and events[0].dtype.kind in
+                             "iu" else np.float64) for name, events in totals.items()}
     if rows:
         run = np.concatenate(rows)
         when = np.repeat(np.asarray(at, dtype=np.int64), [r.shape[0] for r in rows])
-        totals = (np.concatenate(inter), np.concatenate(reuse))
         order = np.argsort(run, kind="stable")  # by run, in time order within a run
         run = run[order]
         first = np.ones(run.shape[0], dtype=bool)
@@ -633,14 +750,13 @@ def _episode_table(R: int, width: int, rows: list, at: list, inter: list, reuse:
 
         lengths = per_episode(when)
         steps[run_k, episode_k] = lengths
-        interactions[run_k, episode_k] = per_episode(totals[0])
-        reuses[run_k, episode_k] = per_episode(totals[1])
+        for name, events in totals.items():
+            tables[name][run_k, episode_k] = per_episode(np.concatenate(events))
         if returns is None:
             rewards[run_k, episode_k] = constant_reward * lengths
         else:
             rewards[run_k, episode_k] = np.concatenate(returns)[order][keep]
-    return {"steps": steps, "rewards": rewards, "interactions": interactions,
-            "reuses": reuses}
+    return {"steps": steps, "rewards": rewards, **tables}
 
 
 def _row_max(n_actions: int):

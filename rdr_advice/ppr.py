@@ -102,6 +102,8 @@ class PPR:
         self._per_use = cfg.schedule == "entry-use"
         self._all_zero = not count_true(self._psi)  # every run's psi is 0 (no per-entry rates)
         self._never = np.zeros(self.n_runs, dtype=bool)
+        #: per-entry schedules: the ``(n_runs,)`` probabilities of the last :meth:`reuse`
+        self.last_probability = np.zeros(self.n_runs)
 
     # -- probabilities -------------------------------------------------------------------
     @property
@@ -127,7 +129,8 @@ class PPR:
         ``u[i]`` in ``[0, 1)`` per run. Under ``entry-use`` the followed entries decay.
         ``found``, when the caller has it, is ``entries >= 0`` (saves computing it again)."""
         if self._per_entry:
-            follow = np.asarray(u) < self.probability(entries)
+            self.last_probability = self.probability(entries)
+            follow = np.asarray(u) < self.last_probability
         elif self._all_zero:  # every psi has decayed to 0: u < 0 nowhere
             return self._never.copy()
         else:  # one psi per run: no per-entry lookup

@@ -41,6 +41,9 @@ def test_outputs_have_the_documented_shape(reference):
             assert len(agent[field]) == 3
         assert agent["runs"] == 3 and agent["episodes"] == 3
         assert agent["interaction_rate"] == pytest.approx(agent["interactions"] / agent["steps"], rel=1e-6)
+        for field in ("final_steps", "final_reward", "run_steps", "run_reward"):
+            lo, hi = agent[field]["ci95"]
+            assert lo <= agent[field]["mean"] <= hi
         rows = list(csv.DictReader((reference / f"{key}.csv").open()))
         assert len(rows) == 9 and set(rows[0]) == {"run", "seed", "episode", "steps", "reward", "interactions"}
     assert summary["agents"]["uql"]["interactions"] == 0
@@ -51,6 +54,10 @@ def test_outputs_have_the_documented_shape(reference):
     report = (reference / "report.md").read_text()
     assert "| informative realistic | 134,590 (47.31%) |" in report
     assert "| HALF | 227 | not run | 3 |" in report
+    assert summary["claims"] and all(set(c) == {"claim", "paper", "ours", "verdict"} and
+                                     c["verdict"] in ("reproduced", "partly", "not reproduced")
+                                     for c in summary["claims"])
+    assert report.startswith("# mountain-car") and "## Claims" in report
 
 
 def test_a_rerun_skips_finished_runs_and_gives_the_same_summary(reference, tmp_path):
@@ -169,3 +176,241 @@ def test_long_experiments_plot_moving_averages(tmp_path):
     write_outputs(experiment("robot"), records, tmp_path, runs=1, episodes=200, seed=0)
     for png in ("steps_per_episode.png", "reward_per_episode.png", "interactions.png"):
         assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
+
+
+# --- statistics in the outputs (summary intervals, claims, config, legend, bands) -----------
+
+T_975_DF3 = 3.182446305284263  # Student's t, 97.5% quantile, 3 degrees of freedom
+
+
+def _records(keys=("uql", "pi-r"), runs=4, episodes=20, seed=0, **fields):
+    import numpy as np
+
+    from rdr_advice.experiments.records import RunRecord
+
+    rng = np.random.default_rng(seed)
+    out = {}
+    for i, key in enumerate(keys):
+        out[key] = []
+        for r in range(runs):
+            steps = rng.integers(100 + 50 * i, 200 + 50 * i, episodes)
+            extra = {name: make(steps, r) for name, make in fields.items()}
+            out[key].append(RunRecord.from_arrays(key, r, 100 + r, steps, -steps.astype(float),
+                                                  rng.integers(0, 3, episodes), **extra))
+    return out
+
+
+def test_summary_gives_final_and_whole_run_means_with_hand_checked_t_intervals():
+    import math
+
+    import numpy as np
+
+    from rdr_advice.experiments import experiment, summarise
+
+    records = _records()
+    summary = summarise(experiment("mountain-car"), records, runs=4, episodes=20, seed=0)
+    assert summary["final_episodes"] == 2
+    agent = summary["agents"]["pi-r"]
+    for key in ("steps_per_episode", "interactions", "interaction_rate", "steps"):
+        assert key in agent  # the old keys stay
+    finals = [np.mean(r.steps[-2:]) for r in records["pi-r"]]
+    mean = sum(finals) / 4
+    half = T_975_DF3 * math.sqrt(sum((f - mean) ** 2 for f in finals) / 3) / 2
+    assert agent["final_steps"]["mean"] == pytest.approx(mean, abs=1e-6)
+    assert agent["final_steps"]["ci95"] == pytest.approx([mean - half, mean + half], abs=1e-5)
+    assert agent["final_reward"]["mean"] == pytest.approx(-mean, abs=1e-6)
+    per_episode = [np.mean(r.steps) for r in records["pi-r"]]   # mean per episode, not total
+    assert agent["run_steps"]["mean"] == pytest.approx(np.mean(per_episode), abs=1e-6)
+    assert agent["total_steps"]["mean"] == pytest.approx(agent["steps"], abs=1e-6)
+    assert agent["longest_episode"] == max(max(r.steps) for r in records["pi-r"])
+    assert "greedy_at" not in agent and "reuse_share_per_episode" not in agent
+    assert [c["claim"] for c in summary["claims"]][:1] == [
+        "PI-R (with PPR) ends with fewer steps than UQL"]
+
+
+def test_one_run_intervals_are_the_mean_and_the_report_labels_them(tmp_path):
+    from rdr_advice.experiments import experiment, write_outputs
+
+    summary = write_outputs(experiment("mountain-car"), _records(runs=1), tmp_path, runs=1,
+                            episodes=20, seed=0, plots=False)
+    final = summary["agents"]["uql"]["final_steps"]
+    assert final["ci95"] == [final["mean"], final["mean"]]
+    report = (tmp_path / "report.md").read_text()
+    assert "† 1 run: no interval; [mean, mean] stands in its place." in report
+    assert "Agents with 1 run have no interval at all" in report
+    assert "(1 run: no interval)" in summary["claims"][0]["ours"]
+    assert summary["claims"][0]["verdict"] in ("partly", "not reproduced")
+
+
+def test_identical_records_give_byte_identical_summaries_and_reports(tmp_path):
+    from rdr_advice.experiments import experiment, write_outputs
+
+    setup = {"name": "mountain-car", "parameters": {"alpha": 0.25}}
+    for folder in ("a", "b"):
+        write_outputs(experiment("mountain-car"), _records(), tmp_path / folder, runs=4,
+                      episodes=20, seed=0, plots=False, setup=dict(setup))
+    for name in ("summary.json", "report.md"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+def test_greedy_evaluations_and_reuse_are_summarised_and_plotted(tmp_path):
+    import numpy as np
+
+    from rdr_advice.experiments import experiment, write_outputs
+
+    def probability(steps, run):
+        p = np.full(len(steps), 0.5 + 0.1 * run)
+        p[0] = np.nan              # no advice held in the first episode
+        return p
+
+    records = _records(runs=3, episodes=10, reuses=lambda steps, run: steps // 4,
+                       reuse_probability=probability, greedy_at=lambda s, r: (5, 10),
+                       greedy_steps=lambda s, r: (150 + r, 140 + r),
+                       greedy_reward=lambda s, r: (-150.0 - r, -140.0 - r))
+    summary = write_outputs(experiment("mountain-car"), records, tmp_path, runs=3,
+                            episodes=10, seed=0)
+    agent = summary["agents"]["pi-r"]
+    assert agent["greedy_at"] == [5, 10]
+    assert agent["greedy_steps"] == [151.0, 141.0] and agent["greedy_reward"] == [-151.0, -141.0]
+    share = np.mean([np.asarray(r.reuses) / np.asarray(r.steps) for r in records["pi-r"]], axis=0)
+    assert agent["reuse_share_per_episode"] == pytest.approx(share.tolist(), abs=1e-6)
+    assert agent["reuse_probability_per_episode"][0] is None
+    assert agent["reuse_probability_per_episode"][1] == pytest.approx(0.6)
+    assert "null" in (tmp_path / "summary.json").read_text()
+    for png in ("greedy.png", "reuse.png"):
+        assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
+    report = (tmp_path / "report.md").read_text()
+    assert "## Greedy evaluations" in report and "## Reuse of stored advice" in report
+
+
+def test_old_records_without_the_optional_fields_still_summarise(tmp_path):
+    from collections import namedtuple
+
+    from rdr_advice.experiments import experiment, write_outputs
+
+    # records written before the reuse and greedy fields existed: only the six old fields
+    Old = namedtuple("Old", "key run seed steps reward interactions")
+    records = {key: [Old(key, r, r, (200, 180), (-200.0, -180.0), (1, 0)) for r in range(2)]
+               for key in ("uql", "pi-r")}
+    summary = write_outputs(experiment("mountain-car"), records, tmp_path, runs=2, episodes=2,
+                            seed=0, plots=False)
+    assert "greedy_at" not in summary["agents"]["uql"]
+    assert summary["agents"]["pi-r"]["run_steps"] == {"mean": 190.0, "ci95": [190.0, 190.0]}
+
+
+def test_the_configuration_is_recorded_in_full(tmp_path):
+    from rdr_advice.errors import ConfigError
+    from rdr_advice.experiments import experiment, write_outputs
+
+    setup = {"name": "mountain-car", "parameters": {"alpha": 0.25, "bins": [20, 20],
+                                                    "ppr": {"psi": 0.8, "schedule": "constant"}},
+             "sources": ["[NCA] section 4.1"]}
+    summary = write_outputs(experiment("mountain-car"), _records(), tmp_path, runs=4,
+                            episodes=20, seed=0, plots=False, setup=setup)
+    assert summary["config"] == setup
+    assert json.loads((tmp_path / "summary.json").read_text())["config"] == setup
+    report = (tmp_path / "report.md").read_text()
+    assert "## Configuration" in report
+    assert "| parameters.ppr.schedule | constant |" in report
+    assert "| parameters.bins | 20, 20 |" in report
+    with pytest.raises(ConfigError, match="setup must be JSON-able"):
+        write_outputs(experiment("mountain-car"), _records(), tmp_path, runs=4, episodes=20,
+                      seed=0, plots=False, setup={"alpha": float("nan")})
+
+
+def test_the_legend_explains_every_agent_name(tmp_path):
+    from rdr_advice.experiments import experiment, write_outputs
+    from rdr_advice.experiments.outputs import describe_agent
+
+    expected = {
+        "uql": "unassisted Q-learning (no advice), the baseline",
+        "dqn": "unassisted DQN (no advice), the baseline",
+        "npi-o": "non-persistent informative advice, used on its own step only, from the "
+                 "optimistic user (accuracy 100%, availability 100%)",
+        "pe-o": "persistent evaluative advice, kept per state and reused through PPR, from the "
+                "optimistic user (accuracy 100%, availability 100%)",
+        "pi-r-noppr": "persistent informative advice, kept per state and always followed (no "
+                      "PPR), from the realistic user (accuracy 94.87%, availability 47.32%)",
+        "state-full": "persistent informative advice from a state-based user with the FULL "
+                      "knowledge ([NCA] Tables 3-4), kept per state and reused through PPR",
+        "rule-half": "advice kept as Ripple-Down Rules from a rule-based user with the HALF "
+                     "knowledge ([NCA] Tables 3-4), reused through PPR",
+        "bpa-r": "broad-persistent informative advice, kept per cluster of states (k-means) and "
+                 "reused through PPR, from the realistic user (accuracy 94.87%, availability "
+                 "47.32%)",
+        "pi-r@constant": "persistent informative advice, kept per state and reused through PPR, "
+                         "from the realistic user (accuracy 94.87%, availability 47.32%), with "
+                         "the PPR schedule \"constant\" (psi never falls)",
+        "pi-o@k9": "persistent informative advice, kept per state and reused through PPR, "
+                   "from the optimistic user (accuracy 100%, availability 100%), in the variant "
+                   "\"k9\"",
+    }
+    for key, text in expected.items():
+        assert describe_agent(key) == text, key
+    assert describe_agent("zzz") == "not an agent name of rdr_advice.agent_names"
+    from types import SimpleNamespace    # an experiment's variants label their keys
+
+    variants = {"pi-r@linear": SimpleNamespace(base="pi-r", label="psi -0.05 per episode")}
+    assert describe_agent("pi-r@linear", variants) == (
+        f"{expected['pi-r@constant'].split(', with the PPR')[0]}; psi -0.05 per episode")
+    write_outputs(experiment("mountain-car"), _records(("uql", "pi-r-noppr", "rule-half")),
+                  tmp_path, runs=4, episodes=20, seed=0, plots=False)
+    report = (tmp_path / "report.md").read_text()
+    assert f"- `rule-half`: {expected['rule-half']}" in report
+    assert f"- `pi-r-noppr`: {expected['pi-r-noppr']}" in report
+    assert "`i` informative" in report
+
+
+def test_the_report_opens_with_the_claims_and_cites_no_missing_file(tmp_path):
+    from rdr_advice.experiments import experiment, write_outputs
+
+    write_outputs(experiment("mountain-car"), _records(), tmp_path, runs=4, episodes=20,
+                  seed=0, plots=False)
+    report = (tmp_path / "report.md").read_text()
+    assert report.index("## Claims") < report.index("## Configuration") < report.index(
+        "## Every agent")
+    assert "These verdicts hold at this scale: 4 runs x 20 episodes per agent (seed 0)" in report
+    assert "| claim | paper | ours | verdict |" in report
+    assert "| pi-r | 4 | " in report and "] | " in report          # "mean [lo, hi]" cells
+    assert "paper-facts" not in report and "shared/" not in report
+
+
+def test_plots_draw_95_percent_bands_and_name_the_runs(tmp_path, monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from rdr_advice.experiments import experiment, write_outputs
+
+    bands, captions = [], []
+    fill, suptitle, title = Axes.fill_between, Figure.suptitle, Axes.set_title
+    monkeypatch.setattr(Axes, "fill_between",
+                        lambda self, *a, **k: bands.append(a) or fill(self, *a, **k))
+    monkeypatch.setattr(Figure, "suptitle",
+                        lambda self, t, **k: captions.append(t) or suptitle(self, t, **k))
+    monkeypatch.setattr(Axes, "set_title",
+                        lambda self, t, *a, **k: captions.append(t) or title(self, t, *a, **k))
+    write_outputs(experiment("mountain-car"), _records(episodes=120), tmp_path, runs=4,
+                  episodes=120, seed=0)
+    # two figures x two panels holding pi-r (UQL + PI-R in each), as wide as the smoothed curve
+    assert len(bands) == 8 and all(len(x) == 120 - 2 + 1 for x, lo, hi in bands)
+    assert all((lo <= hi).all() and (lo < hi).any() for x, lo, hi in bands)
+    figure_captions = [c for c in captions if "steps per episode" in c or "reward per" in c
+                       or "interactions" in c]
+    assert len(figure_captions) == 3 and all("4 runs" in c for c in figure_captions)
+    assert all("95% t interval" in c for c in figure_captions)
+    for png in ("steps_per_episode.png", "reward_per_episode.png", "interactions.png"):
+        assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
+
+
+def test_runs_of_different_lengths_are_a_clear_error():
+    from rdr_advice.errors import ConfigError
+    from rdr_advice.experiments import experiment, summarise
+    from rdr_advice.experiments.records import RunRecord
+
+    records = {"uql": [RunRecord.from_arrays("uql", 0, 0, [1, 2], [-1.0, -2.0], [0, 0]),
+                       RunRecord.from_arrays("uql", 1, 1, [1], [-1.0], [0])]}
+    with pytest.raises(ConfigError, match="different numbers of episodes"):
+        summarise(experiment("mountain-car"), records, runs=2, episodes=2, seed=0)

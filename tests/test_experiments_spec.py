@@ -10,7 +10,7 @@ from rdr_advice.experiments.records import load_run, save_run
 
 
 def test_the_three_experiments_and_their_agent_keys():
-    assert set(EXPERIMENTS) == {"mountain-car", "self-driving-car", "robot"}
+    assert set(EXPERIMENTS) == {"mountain-car", "self-driving-car", "robot", "robot-k", "ppr-study"}
     mc = experiment("mountain-car")
     assert (mc.runs, mc.episodes, mc.env) == (100, 500, "rdr_advice/MountainCar-v0")
     assert len(mc.agents) == 25 and mc.agents[0] == "uql"

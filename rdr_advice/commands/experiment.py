@@ -18,7 +18,14 @@ def add_parser(sub) -> None:
         "per agent, PNG plots and report.md into --out. Finished runs are kept: re-running with "
         "the same --out skips them.")
     parser.add_argument("name", metavar="NAME", help=f"one of: {', '.join(EXPERIMENTS)}")
+    parser.add_argument("--config", dest="setup", metavar="NAME",
+                        help="the experiment's named configuration: 'paper' (the default: the "
+                        "authors' choices where their text or code pins one) or 'ours' (the "
+                        "first wave's readings); see docs/results.md")
     parser.add_argument("--runs", type=int, help="runs per agent (default: the paper's)")
+    parser.add_argument("--greedy-every", type=int, metavar="N",
+                        help="a greedy episode (no advice, no exploration) after every N "
+                        "training episodes (default: the configuration's, 10; 0: none)")
     parser.add_argument("--episodes", type=int, help="episodes per run (default: the paper's)")
     parser.add_argument("--agents", help="comma-separated agent keys (default: all)")
     parser.add_argument("--seed", type=int, default=0)
@@ -40,11 +47,13 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out or os.path.join("results", args.name))
     config = ExperimentConfig(name=args.name, out=out, runs=args.runs, episodes=args.episodes,
                               agents=args.agents, seed=args.seed, jobs=args.jobs,
-                              backend=args.backend, chunk=args.chunk, progress=args.progress)
+                              backend=args.backend, chunk=args.chunk, progress=args.progress,
+                              setup=args.setup, greedy_every=args.greedy_every)
     summary = reproduce(config, plots=not args.no_plots)
     agents = summary["agents"]
-    print(f"{args.name}: {len(agents)} agents x {summary['runs']} runs x {summary['episodes']} "
-          f"episodes -> {out}")
+    setup = summary.get("config", {}).get("name", "paper")
+    print(f"{args.name} ({setup} configuration): {len(agents)} agents x {summary['runs']} runs "
+          f"x {summary['episodes']} episodes -> {out}")
     for key, a in agents.items():
         print(f"  {key:>14}: {a['interactions']:>12,.1f} interactions/run "
               f"({100 * a['interaction_rate']:.3f}% of steps), last episode "

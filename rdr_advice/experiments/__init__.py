@@ -13,11 +13,13 @@ from pathlib import Path
 from .outputs import summarise, write_outputs
 from .records import RunRecord, load_run
 from .runner import BACKENDS, ExperimentConfig, Unit, run_experiment
-from .spec import EXPERIMENTS, Experiment, experiment, select_agents
+from .spec import EXPERIMENTS, Experiment, Setup, Variant, experiment, select_agents
 
 __all__ = [
     "EXPERIMENTS",
     "Experiment",
+    "Setup",
+    "Variant",
     "ExperimentConfig",
     "RunRecord",
     "Unit",
@@ -37,4 +39,5 @@ def reproduce(config: ExperimentConfig, *, plots: bool = True) -> dict:
     exp, _, runs, episodes = config.resolve()
     records = run_experiment(config)
     return write_outputs(exp, records, Path(config.out), runs=runs, episodes=episodes,
-                         seed=config.seed, plots=plots)
+                         seed=config.seed, plots=plots,
+                         setup=exp.setup(config.setup).describe())

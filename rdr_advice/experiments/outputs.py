@@ -3,13 +3,43 @@
 ``summary.json``::
 
     {"experiment", "env", "runs", "episodes", "seed",
-     "agents": {KEY: {"runs", "episodes", "steps_per_episode": [mean per episode],
-                      "reward_per_episode": [...], "steps_per_episode_std": [...],
-                      "interactions": mean per run, "steps": mean total steps per run,
-                      "interaction_rate": interactions / steps}}}
+     "final_episodes": how many last episodes make the final performance (10%, at least 1),
+     "config": the experiment's configuration (the ``setup`` given to write_outputs),
+     "claims": [{"claim", "paper", "ours", "verdict"}, ...]   (see claims.py),
+     "agents": {KEY: {
+        "runs", "episodes",
+        "steps_per_episode": [mean over runs, per episode], "reward_per_episode": [...],
+        "steps_per_episode_std": [...], "reward_per_episode_std": [...],
+        "interactions_per_episode": [...],
+        "interactions": mean per run, "steps": mean total steps per run,
+        "interaction_rate": interactions / steps (ratio of the means),
+        -- each of the following is {"mean": x, "ci95": [lo, hi]} over runs --
+        "final_steps", "final_reward": each run's mean per episode over its last
+            final_episodes episodes,
+        "run_steps", "run_reward": each run's mean PER EPISODE over the whole run (not its
+            total),
+        "total_steps", "total_interactions": each run's totals,
+        "run_interaction_rate": each run's interactions / its steps,
+        "converged_episode": statistics.convergence_episodes of each run's reward,
+        -- and --
+        "longest_episode": the most steps of any episode of any run,
+        -- only when some agent has greedy evaluations --
+        "greedy_at": [episodes trained before each evaluation],
+        "greedy_steps", "greedy_reward": [mean over runs per evaluation point],
+        -- only when some agent records reuse --
+        "reuse_share_per_episode": [mean over runs of reuses / steps; null: no run recorded it],
+        "reuse_probability_per_episode": [mean over the runs with a value; null: none has one]
+     }}}
 
-Everything is computed from the saved run records in run order, so the same records give the
-same bytes, however the runs were scheduled.
+Intervals are Student's t intervals over runs (:mod:`rdr_advice.experiments.statistics`);
+with one run an interval is ``[mean, mean]``, and the report labels it "1 run: no interval".
+Everything is computed from the saved run records in run order, with no random draw, so the
+same records give the same bytes, however the runs were scheduled.
+
+The plots draw each agent's mean over runs with its 95% interval as a band and name the number
+of runs in every caption: ``steps_per_episode.png``, ``reward_per_episode.png``,
+``interactions.png``, and, when recorded, ``greedy.png`` (greedy evaluations) and
+``reuse.png`` (reuse of stored advice).
 """
 
 from __future__ import annotations
@@ -17,49 +47,181 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from ..agent_names import AGENT_NAMES
+from ..errors import ConfigError
 from ..store import atomic_write_bytes, atomic_write_text
+from .claims import VERDICTS, evaluate_claims
 from .paper import TABLE5, TABLE6, TABLE7
 from .records import RunRecord
 from .spec import Experiment
+from .statistics import (convergence_episodes, final_means, final_window, interval_band,
+                         mean_interval, run_means)
 
-__all__ = ["summarise", "write_outputs", "moving_average", "smoothing_window"]
+__all__ = ["summarise", "write_outputs", "moving_average", "smoothing_window", "describe_agent",
+           "agent_legend"]
+
+_REUSE = ("reuses", "reuse_probability")
 
 
 def _round(values: np.ndarray) -> list[float]:
     return [round(float(v), 6) for v in values]
 
 
+def _round_or_null(values: np.ndarray) -> list[float | None]:
+    return [None if math.isnan(v) else round(float(v), 6) for v in values]
+
+
+def _field(record, name: str) -> tuple:
+    """An optional per-run field (empty for records written before it existed)."""
+    value = getattr(record, name, ())
+    return () if value is None else tuple(value)
+
+
+def _has_any(records: Mapping[str, Sequence[RunRecord]], names: Sequence[str]) -> bool:
+    return any(_field(r, n) for recs in records.values() for r in recs for n in names)
+
+
+def _matrix(key: str, recs: Sequence[RunRecord], name: str) -> np.ndarray:
+    rows = [getattr(r, name) for r in recs]
+    if len({len(row) for row in rows}) != 1:
+        raise ConfigError(f"agent {key!r}: its runs have different numbers of episodes "
+                          f"({sorted({len(row) for row in rows})}); summarise runs of one length")
+    return np.array(rows, dtype=float)
+
+
+def _greedy(key: str, recs: Sequence[RunRecord]) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
+    """The evaluation points of the runs that have greedy evaluations and their (runs, points)
+    steps and reward (empty when no run has any)."""
+    with_data = [r for r in recs if _field(r, "greedy_at")]
+    if not with_data:
+        return (), np.zeros((0, 0)), np.zeros((0, 0))
+    points = _field(with_data[0], "greedy_at")
+    for r in with_data:
+        if _field(r, "greedy_at") != points:
+            raise ConfigError(f"agent {key!r}: run {r.run} evaluated greedily after episodes "
+                              f"{list(_field(r, 'greedy_at'))}, run {with_data[0].run} after "
+                              f"{list(points)}; the runs of one agent must share their points")
+        if len(_field(r, "greedy_steps")) != len(points) or \
+                len(_field(r, "greedy_reward")) != len(points):
+            raise ConfigError(f"agent {key!r}: run {r.run} has greedy lists of different lengths")
+    steps = np.array([_field(r, "greedy_steps") for r in with_data], dtype=float)
+    reward = np.array([_field(r, "greedy_reward") for r in with_data], dtype=float)
+    return points, steps, reward
+
+
+def _reuse(key: str, recs: Sequence[RunRecord], episodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """(runs, episodes) reuse shares and reuse probabilities, NaN where a run has no value."""
+    share = np.full((len(recs), episodes), np.nan)
+    probability = np.full((len(recs), episodes), np.nan)
+    for i, r in enumerate(recs):
+        for name, target in (("reuses", share), ("reuse_probability", probability)):
+            values = _field(r, name)
+            if not values:
+                continue
+            if len(values) != episodes:
+                raise ConfigError(f"agent {key!r}: run {r.run} has {len(values)} {name} values "
+                                  f"for {episodes} episodes")
+            row = np.array([np.nan if v is None else v for v in values], dtype=float)
+            if name == "reuses":
+                steps = np.asarray(r.steps, dtype=float)
+                row = np.divide(row, steps, out=np.zeros(episodes), where=steps > 0)
+            target[i] = row
+    return share, probability
+
+
+def _nan_mean(matrix: np.ndarray) -> np.ndarray:
+    present = ~np.isnan(matrix)
+    n = present.sum(axis=0)
+    total = np.where(present, matrix, 0.0).sum(axis=0)
+    return np.divide(total, n, out=np.full(matrix.shape[1], np.nan), where=n > 0)
+
+
+def _agent_summary(key: str, recs: Sequence[RunRecord], episodes: int, greedy: bool,
+                   reuse: bool) -> dict:
+    if not recs:
+        raise ConfigError(f"agent {key!r}: no run records to summarise")
+    steps = _matrix(key, recs, "steps")
+    reward = _matrix(key, recs, "reward")
+    inter = _matrix(key, recs, "interactions")
+    run_total_steps = steps.sum(axis=1)
+    run_total_inter = inter.sum(axis=1)
+    total_steps = run_total_steps.mean()
+    total_inter = run_total_inter.mean()
+    rates = np.divide(run_total_inter, run_total_steps, out=np.zeros(len(recs)),
+                      where=run_total_steps > 0)
+    agent = {
+        "runs": len(recs),
+        "episodes": episodes,
+        "steps_per_episode": _round(steps.mean(axis=0)),
+        "reward_per_episode": _round(reward.mean(axis=0)),
+        "steps_per_episode_std": _round(steps.std(axis=0)),
+        "reward_per_episode_std": _round(reward.std(axis=0)),
+        "interactions_per_episode": _round(inter.mean(axis=0)),
+        "interactions": round(float(total_inter), 6),
+        "steps": round(float(total_steps), 6),
+        "interaction_rate": round(float(total_inter / total_steps), 9) if total_steps else 0.0,
+        "final_steps": mean_interval(final_means(steps), what=key).to_json(),
+        "final_reward": mean_interval(final_means(reward), what=key).to_json(),
+        "run_steps": mean_interval(run_means(steps), what=key).to_json(),
+        "run_reward": mean_interval(run_means(reward), what=key).to_json(),
+        "total_steps": mean_interval(run_total_steps, what=key).to_json(),
+        "total_interactions": mean_interval(run_total_inter, what=key).to_json(),
+        "run_interaction_rate": mean_interval(rates, what=key).to_json(digits=9),
+        "converged_episode": mean_interval(convergence_episodes(reward), what=key).to_json(),
+        "longest_episode": int(steps.max()),
+    }
+    if greedy:
+        points, g_steps, g_reward = _greedy(key, recs)
+        agent["greedy_at"] = list(points)
+        agent["greedy_steps"] = _round(g_steps.mean(axis=0)) if points else []
+        agent["greedy_reward"] = _round(g_reward.mean(axis=0)) if points else []
+    if reuse:
+        share, probability = _reuse(key, recs, steps.shape[1])
+        agent["reuse_share_per_episode"] = _round_or_null(_nan_mean(share))
+        agent["reuse_probability_per_episode"] = _round_or_null(_nan_mean(probability))
+    return agent
+
+
+def _config(exp: Experiment, setup: dict | None) -> dict:
+    if setup is None:
+        return {"name": exp.name, "env": exp.env, "note": exp.note}
+    if not isinstance(setup, Mapping):
+        raise ConfigError(f"setup must be a dict describing the configuration, got "
+                          f"{type(setup).__name__}")
+    try:
+        return json.loads(json.dumps(setup, allow_nan=False))
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"setup must be JSON-able (strings, numbers, lists, dicts; no NaN): "
+                          f"{err}") from None
+
+
 def summarise(exp: Experiment, records: Mapping[str, Sequence[RunRecord]], *, runs: int,
-              episodes: int, seed: int) -> dict:
-    """The ``summary.json`` object (see the module docstring)."""
-    agents = {}
-    for key, recs in records.items():
-        steps = np.array([r.steps for r in recs], dtype=float)
-        reward = np.array([r.reward for r in recs], dtype=float)
-        inter = np.array([r.interactions for r in recs], dtype=float)
-        total_steps = steps.sum(axis=1).mean()
-        total_inter = inter.sum(axis=1).mean()
-        agents[key] = {
-            "runs": len(recs),
-            "episodes": episodes,
-            "steps_per_episode": _round(steps.mean(axis=0)),
-            "reward_per_episode": _round(reward.mean(axis=0)),
-            "steps_per_episode_std": _round(steps.std(axis=0)),
-            "reward_per_episode_std": _round(reward.std(axis=0)),
-            "interactions_per_episode": _round(inter.mean(axis=0)),
-            "interactions": round(float(total_inter), 6),
-            "steps": round(float(total_steps), 6),
-            "interaction_rate": round(float(total_inter / total_steps), 9) if total_steps else 0.0,
-        }
-    return {"experiment": exp.name, "env": exp.env, "runs": runs, "episodes": episodes,
-            "seed": seed, "agents": agents}
+              episodes: int, seed: int, setup: dict | None = None) -> dict:
+    """The ``summary.json`` object (see the module docstring), claims included.
 
-
+    ``records`` maps each agent key to its runs in run order; ``setup`` is the JSON-able
+    description of the configuration written under ``"config"`` (without it: the experiment's
+    name, environment and note). :class:`ConfigError` for runs of different lengths, an agent
+    without runs, greedy points that differ between the runs of an agent, or a setup that is
+    not JSON-able.
+    """
+    greedy = _has_any(records, ("greedy_at",))
+    reuse = _has_any(records, _REUSE)
+    agents = {key: _agent_summary(key, recs, episodes, greedy, reuse)
+              for key, recs in records.items()}
+    summary = {"experiment": exp.name, "env": exp.env, "runs": runs, "episodes": episodes,
+               "seed": seed, "final_episodes": final_window(episodes),
+               "config": _config(exp, setup)}
+    claims = evaluate_claims({"experiment": exp.name, "agents": agents})
+    summary["claims"] = [c.to_json() for c in claims]
+    summary["agents"] = agents
+    return summary
 
 
 def _csv(recs: Sequence[RunRecord]) -> str:
@@ -67,73 +229,179 @@ def _csv(recs: Sequence[RunRecord]) -> str:
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(["run", "seed", "episode", "steps", "reward", "interactions"])
     for r in recs:
-        for e in range(r.episodes):
+        for e in range(len(r.steps)):
             writer.writerow([r.run, r.seed, e, r.steps[e], f"{r.reward[e]:.6g}", r.interactions[e]])
     return buffer.getvalue()
 
 
-def _plots(exp: Experiment, summary: dict, out: Path) -> list[Path]:
+# ---------------------------------------------------------------------------------- plots
+
+
+def _runs_phrase(summary: dict) -> str:
+    """"N runs" (or "N-M runs" where agents differ), saying when there is no interval."""
+    counts = sorted({a["runs"] for a in summary["agents"].values()}) or [summary["runs"]]
+    text = f"{counts[0]}" if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+    text += " run" if counts == [1] else " runs"
+    if counts[0] == 1:
+        text += " (no interval, no band)" if counts == [1] else \
+            " (agents with 1 run: no band)"
+    return text
+
+
+def _moving_rows(matrix: np.ndarray, window: int) -> np.ndarray:
+    sums = np.cumsum(np.pad(matrix, ((0, 0), (1, 0))), axis=1)
+    return (sums[:, window:] - sums[:, :-window]) / window
+
+
+def _grid(plt, n: int):
+    cols = min(2, n)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 3.6 * rows), squeeze=False)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat)[:n]
+
+
+def _band(ax, x, mean, lo, hi, label, style, faint=None, clip=None) -> None:
+    if clip is not None:  # a t interval may leave the metric's range; the plot does not
+        lo, hi = np.clip(lo, *clip), np.clip(hi, *clip)
+    if faint is not None:  # the unsmoothed means, faintly, behind
+        fx, fy = faint
+        line, = ax.plot(fx, fy, linewidth=0.5, alpha=0.35, **style)
+        style = {**style, "color": line.get_color()}
+    line, = ax.plot(x, mean, label=label, linewidth=1.4, **style)
+    ax.fill_between(x, lo, hi, alpha=0.18, color=line.get_color(), linewidth=0)
+
+
+def _finish(ax, title: str, xlabel: str, ylabel: str) -> None:
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
+def _plot_groups(exp: Experiment, keys: Sequence[str]) -> dict[str, list[str]]:
+    groups = {title: [k for k in ks if k in keys] for title, ks in exp.plot_groups.items()}
+    groups = {t: ks for t, ks in groups.items() if ks}
+    if not groups:
+        groups = {"all agents": [k for k in keys if k != exp.reference]}
+    return groups
+
+
+def _with_reference(exp: Experiment, keys: Sequence[str], present) -> list[str]:
+    ref = [exp.reference] if exp.reference in present and exp.reference not in keys else []
+    return ref + list(keys)
+
+
+def _style(exp: Experiment, key: str) -> dict:
+    return dict(color="0.3", linestyle="--") if key == exp.reference else {}
+
+
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())
+    return path
+
+
+def _plots(exp: Experiment, summary: dict, records: Mapping[str, Sequence[RunRecord]],
+           out: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     agents = summary["agents"]
+    runs = _runs_phrase(summary)
     written = []
-    groups = {title: [k for k in keys if k in agents] for title, keys in exp.plot_groups.items()}
-    groups = {t: ks for t, ks in groups.items() if ks}
-    if not groups:
-        groups = {"all agents": [k for k in agents if k != exp.reference]}
-    ref = agents.get(exp.reference)
+    groups = _plot_groups(exp, list(agents))
     window = smoothing_window(summary["episodes"])
-    smoothed = f"; lines: moving average over {window} episodes" if window > 1 else ""
-    for metric, label, std_key in (("steps_per_episode", "steps per episode", "steps_per_episode_std"),
-                                   ("reward_per_episode", "reward per episode", "reward_per_episode_std")):
-        n = len(groups)
-        cols = min(2, n)
-        rows = (n + cols - 1) // cols
-        fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 3.6 * rows), squeeze=False)
-        for ax, (title, keys) in zip(axes.flat, groups.items()):
-            lines = ([exp.reference] if ref is not None and exp.reference not in keys else []) + keys
-            for key in lines:
-                mean = np.array(agents[key][metric])
-                std = np.array(agents[key][std_key])
-                x = np.arange(1, len(mean) + 1)
-                style = dict(color="0.3", linestyle="--") if key == exp.reference else {}
-                if window > 1:  # the per-episode means faintly, their moving average on top
-                    line, = ax.plot(x, mean, linewidth=0.5, alpha=0.35, **style)
-                    style = {**style, "color": line.get_color()}
-                    ax.plot(x[window - 1:], moving_average(mean, window), label=key.upper(),
-                            linewidth=1.4, **style)
-                else:
-                    ax.plot(x, mean, label=key.upper(), linewidth=1.2, **style)
-                ax.fill_between(x, mean - std, mean + std, alpha=0.15, color=style.get("color"))
-            ax.set_title(title)
-            ax.set_xlabel("episode")
-            ax.set_ylabel(label)
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
-        for ax in list(axes.flat)[n:]:
-            ax.set_visible(False)
-        fig.suptitle(f"{exp.name}: {label}\n(mean and one std over {summary['runs']} "
+    smoothed = (f"; each run smoothed by a moving average over {window} episodes, faint: the "
+                "unsmoothed mean") if window > 1 else ""
+    for metric, label in (("steps", "steps per episode"), ("reward", "reward per episode")):
+        fig, axes = _grid(plt, len(groups))
+        for ax, (title, keys) in zip(axes, groups.items()):
+            for key in _with_reference(exp, keys, agents):
+                matrix = _matrix(key, records[key], metric)
+                x = np.arange(1, matrix.shape[1] + 1)
+                faint = None
+                if window > 1 and matrix.shape[1] >= window:
+                    faint = (x, matrix.mean(axis=0))
+                    matrix, x = _moving_rows(matrix, window), x[window - 1:]
+                mean, lo, hi = interval_band(matrix, what=key)
+                _band(ax, x, mean, lo, hi, key.upper(), _style(exp, key), faint)
+            _finish(ax, title, "episode", label)
+        fig.suptitle(f"{exp.name}: {label}\n(line: mean over {runs}; band: 95% t interval over "
                      f"runs{smoothed})", fontsize=10)
-        fig.tight_layout()
-        path = out / f"{metric.split('_per_')[0]}_per_episode.png"
-        written.append(_save_figure(fig, path))
-        plt.close(fig)
+        written.append(_save(plt, fig, out / f"{metric}_per_episode.png"))
+    written.append(_interactions_plot(plt, exp, summary, out, runs))
+    if any(a.get("greedy_at") for a in agents.values()):
+        written.append(_greedy_plot(plt, exp, summary, records, out, runs, groups))
+    if any("reuse_share_per_episode" in a for a in agents.values()):
+        written.append(_reuse_plot(plt, exp, summary, records, out, runs))
+    return written
+
+
+def _interactions_plot(plt, exp: Experiment, summary: dict, out: Path, runs: str) -> Path:
+    agents = summary["agents"]
     fig, ax = plt.subplots(figsize=(max(6.4, 0.45 * len(agents)), 3.6))
     keys = list(agents)
-    values = [agents[k]["interactions"] for k in keys]
-    ax.bar(range(len(keys)), values, color="tab:blue")
+    means = np.array([agents[k]["total_interactions"]["mean"] for k in keys])
+    lo = np.array([agents[k]["total_interactions"]["ci95"][0] for k in keys])
+    hi = np.array([agents[k]["total_interactions"]["ci95"][1] for k in keys])
+    lo = np.maximum(lo, 0.0)  # counts: the interval is drawn from 0 at the lowest
+    ax.bar(range(len(keys)), means, color="tab:blue",
+           yerr=np.vstack([np.maximum(means - lo, 0), np.maximum(hi - means, 0)]), capsize=2,
+           ecolor="0.2")
+    ax.set_ylim(bottom=0)
     ax.set_xticks(range(len(keys)), [k.upper() for k in keys], rotation=60, ha="right", fontsize=8)
     ax.set_yscale("symlog")
     ax.set_ylabel("interactions per run (mean)")
-    ax.set_title(f"{exp.name}: trainer interactions")
+    ax.set_title(f"{exp.name}: trainer interactions\n(mean over {runs}; bars: 95% t "
+                 "interval, cut at 0)", fontsize=10)
     ax.grid(alpha=0.3, axis="y")
-    fig.tight_layout()
-    written.append(_save_figure(fig, out / "interactions.png"))
-    plt.close(fig)
-    return written
+    return _save(plt, fig, out / "interactions.png")
+
+
+def _greedy_plot(plt, exp: Experiment, summary: dict, records, out: Path, runs: str,
+                 groups: dict) -> Path:
+    agents = summary["agents"]
+    fig, axes = _grid(plt, len(groups))
+    for ax, (title, keys) in zip(axes, groups.items()):
+        for key in _with_reference(exp, keys, agents):
+            points, _, reward = _greedy(key, records[key])
+            if not points:
+                continue
+            mean, lo, hi = interval_band(reward, what=key)
+            _band(ax, np.array(points), mean, lo, hi, key.upper(),
+                  {**_style(exp, key), "marker": "o", "markersize": 3})
+        _finish(ax, title, "training episodes before the evaluation", "greedy-episode reward")
+    fig.suptitle(f"{exp.name}: greedy evaluation episodes (no exploration, no advice)\n"
+                 f"(line: mean over {runs}; band: 95% t interval over runs)", fontsize=10)
+    return _save(plt, fig, out / "greedy.png")
+
+
+def _reuse_plot(plt, exp: Experiment, summary: dict, records, out: Path, runs: str) -> Path:
+    episodes = summary["episodes"]
+    fig, (left, right) = _grid(plt, 2)
+    for key, recs in records.items():
+        share, probability = _reuse(key, recs, len(recs[0].steps))
+        x = np.arange(1, share.shape[1] + 1)
+        for ax, matrix in ((left, probability), (right, share)):
+            if np.all(np.isnan(matrix)):
+                continue
+            mean, lo, hi = interval_band(matrix, nan_policy="omit", what=key)
+            _band(ax, x, mean, lo, hi, key.upper(), _style(exp, key), clip=(0.0, 1.0))
+    _finish(left, "probability of following stored advice", "episode",
+            "mean reuse probability")
+    _finish(right, "share of steps that followed stored advice", "episode", "reuses / steps")
+    fig.suptitle(f"{exp.name}: reuse of stored advice over {episodes} episodes\n(line: mean "
+                 f"over {runs} (the runs with a value at the episode); band: 95% t interval, "
+                 "cut to [0, 1])", fontsize=10)
+    return _save(plt, fig, out / "reuse.png")
 
 
 def smoothing_window(episodes: int) -> int:
@@ -147,23 +415,182 @@ def moving_average(values: np.ndarray, window: int) -> np.ndarray:
     return (sums[window:] - sums[:-window]) / window
 
 
-def _save_figure(fig, path: Path) -> Path:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110)
-    atomic_write_bytes(path, buffer.getvalue())
-    return path
+# ----------------------------------------------------------------------------- the legend
+
+_LETTERS = ("Short names: `n` non-persistent (advice acts on its own step only), `p` persistent "
+            "(advice is kept); `i` informative (an action), `e` evaluative (a judgement of the "
+            "last action); the last letter the simulated user of [NCA] Table 1: `o` optimistic, "
+            "`r` realistic, `p` pessimistic; `state-K`/`rule-K` a state-based/rule-based user "
+            "with the knowledge K of [NCA] Tables 3-4; `-noppr` stored advice always followed; "
+            "`KEY@NAME` a variant of the agent KEY (such as a PPR schedule).")
+
+#: PPR schedules (rdr_advice.ppr) in a few words; an unknown name is shown as it is
+_SCHEDULES = {
+    "episode-absolute": "psi falls by a fixed step per episode",
+    "episode-multiplicative": "psi falls by a fixed factor per episode",
+    "entry-use": "each stored entry's rate falls each time it is followed",
+    "entry-step": "each stored entry's rate falls on every step",
+    "constant": "psi never falls",
+    "off": "stored advice always followed",
+}
+
+
+def _user(spec) -> str:
+    if spec.knowledge is not None:
+        return f"the {spec.knowledge.upper()} knowledge ([NCA] Tables 3-4)"
+    if spec.user is None:
+        return "the default user"
+    from ..users.presets import PRESETS
+
+    profile = PRESETS.get((spec.advice, spec.user))
+    if profile is None:
+        return f"the {spec.user} user"
+    return (f"the {spec.user} user (accuracy {100 * profile.accuracy:.4g}%, availability "
+            f"{100 * profile.availability:.4g}%)")
+
+
+def describe_agent(key: str, variants: Mapping | None = None) -> str:
+    """What an agent key means, derived from its parts (:mod:`rdr_advice.agent_names`): the
+    kind, the advice type and the user.
+
+    A key ``BASE@NAME`` is a variant of ``BASE``: where ``variants`` (an experiment's
+    ``variants``) defines it, its ``label`` is added; otherwise ``NAME`` is read as a PPR
+    schedule when it is one of :mod:`rdr_advice.ppr`'s, else named as a variant.
+
+    >>> describe_agent("pi-r@constant")                            # doctest: +ELLIPSIS
+    'persistent informative advice, kept per state and reused through PPR, from the realistic ...'
+    """
+    key = str(key)
+    variant = (variants or {}).get(key)
+    if variant is not None:
+        base = getattr(variant, "base", key.partition("@")[0])
+        label = getattr(variant, "label", "")
+        return _describe_base(base) + (f"; {label}" if label else "")
+    base, _, name = key.partition("@")
+    text = _describe_base(base)
+    if name and name in _SCHEDULES:
+        text += f", with the PPR schedule \"{name}\" ({_SCHEDULES[name]})"
+    elif name:
+        text += f", in the variant \"{name}\""
+    return text
+
+
+def _describe_base(base: str) -> str:
+    spec = AGENT_NAMES.get(base)
+    if spec is None:
+        return "not an agent name of rdr_advice.agent_names"
+    if spec.kind == "uql":
+        return ("unassisted DQN (no advice), the baseline" if base == "dqn"
+                else "unassisted Q-learning (no advice), the baseline")
+    if spec.kind == "non-persistent":
+        return f"non-persistent {spec.advice} advice, used on its own step only, from {_user(spec)}"
+    if spec.kind == "persistent" and base.startswith("state-"):
+        return (f"persistent {spec.advice} advice from a state-based user with {_user(spec)}, "
+                "kept per state and reused through PPR")
+    if spec.kind == "persistent":
+        return (f"persistent {spec.advice} advice, kept per state and reused through PPR, from "
+                f"{_user(spec)}")
+    if spec.kind == "no-ppr":
+        return (f"persistent {spec.advice} advice, kept per state and always followed (no PPR), "
+                f"from {_user(spec)}")
+    if spec.kind == "rule":
+        return (f"advice kept as Ripple-Down Rules from a rule-based user with {_user(spec)}, "
+                "reused through PPR")
+    if spec.kind == "bpa":
+        return (f"broad-persistent {spec.advice} advice, kept per cluster of states (k-means) "
+                f"and reused through PPR, from {_user(spec)}")
+    return (f"broad advice: Ripple-Down Rules from a rule-based user with {_user(spec)}, and "
+            "clusters of states where no rule concludes, reused through PPR")
+
+
+def agent_legend(keys: Sequence[str], variants: Mapping | None = None) -> str:
+    """The report's legend: how short names are built, then one line per key
+    (:func:`describe_agent`, with an experiment's ``variants``)."""
+    lines = [_LETTERS, ""]
+    lines += [f"- `{key}`: {describe_agent(key, variants)}" for key in keys]
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- the report
 
 
 def _fmt_int(x: float) -> str:
     return f"{x:,.0f}"
 
 
+def _num(x: float) -> str:
+    if abs(x) >= 1000:
+        return f"{x:,.0f}"
+    return f"{x:.1f}"
+
+
+def _ci(value: dict, runs: int) -> str:
+    lo, hi = value["ci95"]
+    mark = "†" if runs < 2 else ""
+    return f"{_num(value['mean'])} [{_num(lo)}, {_num(hi)}]{mark}"
+
+
+def _md(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _flatten(value, prefix: str = "") -> list[tuple[str, str]]:
+    if isinstance(value, dict):
+        rows = []
+        for k, v in value.items():
+            rows += _flatten(v, f"{prefix}.{k}" if prefix else str(k))
+        return rows or [(prefix, "{}")]
+    if isinstance(value, list):
+        if all(not isinstance(v, (dict, list)) for v in value):
+            return [(prefix, ", ".join(str(v) for v in value) or "(none)")]
+        return [(prefix, json.dumps(value))]
+    return [(prefix, "null" if value is None else str(value))]
+
+
+def _scale(summary: dict) -> str:
+    counts = sorted({a["runs"] for a in summary["agents"].values()}) or [summary["runs"]]
+    runs = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+    return f"{runs} run{'' if counts == [1] else 's'} x {summary['episodes']} episodes per agent"
+
+
+def _claims_section(summary: dict) -> list[str]:
+    scale = _scale(summary)
+    claims = summary.get("claims", [])
+    if not claims:
+        return ["## Claims", "", "No claim of the papers can be checked with the agents run "
+                f"here ({scale}).", ""]
+    one_run = any(a["runs"] < 2 for a in summary["agents"].values())
+    lines = ["## Claims", "",
+             f"These verdicts hold at this scale: {scale} (seed {summary['seed']}), the final "
+             f"performance being each run's last {summary['final_episodes']} episodes. With "
+             "fewer runs the 95% intervals are wide and fewer differences can be shown. "
+             + ("Agents with 1 run have no interval at all ([mean, mean]), so no comparison "
+                "with them is better than partly. " if one_run else "")
+             + "Verdicts are computed from this run (rdr_advice/experiments/claims.py): a "
+             "comparison is reproduced when our mean is better and the two 95% t intervals over "
+             "runs do not overlap, partly when it is better but they overlap, not reproduced "
+             "otherwise; a bound on a set of agents is reproduced when every one meets it, "
+             "partly when some do; \"about V\" is reproduced within 25% of V, partly within "
+             "50%.", ""]
+    counts = {v: sum(c["verdict"] == v for c in claims) for v in VERDICTS}
+    lines += [", ".join(f"{n} {v}" for v, n in counts.items()) + f" (of {len(claims)}).", "",
+              "| claim | paper | ours | verdict |", "|---|---|---|---|"]
+    for c in claims:
+        lines.append(f"| {_md(c['claim'])} | {_md(c['paper'])} | {_md(c['ours'])} | "
+                     f"**{c['verdict']}** |")
+    return lines + [""]
+
+
 def _report(exp: Experiment, summary: dict) -> str:
     agents = summary["agents"]
     lines = [f"# {exp.name}: our results beside the paper's", "",
-             f"{summary['runs']} runs x {summary['episodes']} episodes, seed {summary['seed']}, "
-             f"env `{exp.env}`. Interactions are means per run; the paper's are per experiment "
-             "as printed ([NCA]).", ""]
+             f"{_scale(summary)}, seed {summary['seed']}, env `{exp.env}`. Interactions are "
+             "means per run; the paper's are per experiment as printed ([NCA]). Every "
+             "\"mean [lo, hi]\" is a mean over runs with its 95% t interval.", ""]
+    lines += _claims_section(summary)
+    lines += ["## Configuration", "", "| parameter | value |", "|---|---|"]
+    lines += [f"| {_md(k)} | {_md(v)} |" for k, v in _flatten(summary.get("config", {}))]
+    lines.append("")
     if exp.name == "mountain-car":
         rows = [(user, pair) for user, pair in TABLE5.items()
                 if pair[0][0] in agents or pair[1][0] in agents]
@@ -189,16 +616,71 @@ def _report(exp: Experiment, summary: dict) -> str:
         for label, (key, n) in TABLE7.items():
             lines.append(f"| {label} ({key}) | {n} | {_cell(agents, key)} |")
         lines.append("")
+    k = summary["final_episodes"]
     lines += ["## Every agent", "",
-              "| agent | interactions / run | % of steps | steps / run | last-10-episode steps | "
-              "last-10-episode reward |", "|---|---|---|---|---|---|"]
+              f"Final: each run's mean per episode over its last {k} episode"
+              f"{'' if k == 1 else 's'}; whole run: each run's mean per episode over all "
+              f"{summary['episodes']}; then the mean over runs [95% t interval].", "",
+              "| agent | runs | interactions / run | % of steps | final steps | final reward | "
+              "whole-run steps | whole-run reward |", "|---|---|---|---|---|---|---|---|"]
     for key, a in agents.items():
-        tail_steps = np.mean(a["steps_per_episode"][-10:])
-        tail_reward = np.mean(a["reward_per_episode"][-10:])
-        lines.append(f"| {key} | {_fmt_int(a['interactions'])} | {100 * a['interaction_rate']:.3f}% | "
-                     f"{_fmt_int(a['steps'])} | {tail_steps:.1f} | {tail_reward:.1f} |")
-    lines += ["", "Plots: `steps_per_episode.png`, `reward_per_episode.png`, `interactions.png`.", ""]
+        n = a["runs"]
+        lines.append(f"| {key} | {n} | {_ci(a['total_interactions'], n)} | "
+                     f"{100 * a['interaction_rate']:.3f}% | {_ci(a['final_steps'], n)} | "
+                     f"{_ci(a['final_reward'], n)} | {_ci(a['run_steps'], n)} | "
+                     f"{_ci(a['run_reward'], n)} |")
+    if any(a["runs"] < 2 for a in agents.values()):
+        lines += ["", "† 1 run: no interval; [mean, mean] stands in its place."]
+    lines.append("")
+    lines += _greedy_section(agents) + _reuse_section(agents)
+    lines += ["## Agent names", "", agent_legend(list(agents), getattr(exp, "variants", None)),
+              ""]
+    plots = ["steps_per_episode.png", "reward_per_episode.png", "interactions.png"]
+    if any(a.get("greedy_at") for a in agents.values()):
+        plots.append("greedy.png")
+    if any("reuse_share_per_episode" in a for a in agents.values()):
+        plots.append("reuse.png")
+    lines += ["Plots (mean over runs with a 95% band): " + ", ".join(f"`{p}`" for p in plots)
+              + ".", ""]
     return "\n".join(lines)
+
+
+def _greedy_section(agents: dict) -> list[str]:
+    rows = [(k, a) for k, a in agents.items() if a.get("greedy_at")]
+    if not rows:
+        return []
+    lines = ["## Greedy evaluations", "",
+             "Episodes without exploration or advice, run after the training episodes named; "
+             "means over runs.", "",
+             "| agent | evaluations | last after episode | its steps | its reward |",
+             "|---|---|---|---|---|"]
+    for key, a in rows:
+        lines.append(f"| {key} | {len(a['greedy_at'])} | {a['greedy_at'][-1]} | "
+                     f"{_num(a['greedy_steps'][-1])} | {_num(a['greedy_reward'][-1])} |")
+    return lines + [""]
+
+
+def _reuse_section(agents: dict) -> list[str]:
+    rows = []
+    for key, a in agents.items():
+        share = [v for v in a.get("reuse_share_per_episode", []) if v is not None]
+        prob = [v for v in a.get("reuse_probability_per_episode", []) if v is not None]
+        if share or prob:
+            rows.append((key, share, prob))
+    if not rows:
+        return []
+    lines = ["## Reuse of stored advice", "",
+             "Share: steps that followed stored advice over all steps, per episode, averaged "
+             "over the run's episodes and the runs; probability: the mean probability of "
+             "following stored advice where the model held some.", "",
+             "| agent | share of steps | mean reuse probability | last-episode probability |",
+             "|---|---|---|---|"]
+    for key, share, prob in rows:
+        s = f"{100 * np.mean(share):.2f}%" if share else "--"
+        p = f"{np.mean(prob):.3f}" if prob else "--"
+        last = agents[key]["reuse_probability_per_episode"][-1]
+        lines.append(f"| {key} | {s} | {p} | {'--' if last is None else f'{last:.3f}'} |")
+    return lines + [""]
 
 
 def _cell(agents: dict, key: str) -> str:
@@ -209,14 +691,17 @@ def _cell(agents: dict, key: str) -> str:
 
 
 def write_outputs(exp: Experiment, records: Mapping[str, Sequence[RunRecord]], out: Path, *,
-                  runs: int, episodes: int, seed: int, plots: bool = True) -> dict:
-    """Write ``summary.json``, ``KEY.csv`` per agent, the plots and ``report.md`` into ``out``."""
+                  runs: int, episodes: int, seed: int, plots: bool = True,
+                  setup: dict | None = None) -> dict:
+    """Write ``summary.json``, ``KEY.csv`` per agent, the plots and ``report.md`` into ``out``;
+    returns the summary (:func:`summarise`, with ``setup`` as its ``"config"``)."""
     out = Path(out)
-    summary = summarise(exp, records, runs=runs, episodes=episodes, seed=seed)
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    out.mkdir(parents=True, exist_ok=True)
+    summary = summarise(exp, records, runs=runs, episodes=episodes, seed=seed, setup=setup)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, allow_nan=False) + "\n")
     for key, recs in records.items():
         atomic_write_text(out / f"{key}.csv", _csv(recs))
     if plots:
-        _plots(exp, summary, out)
+        _plots(exp, summary, records, out)
     atomic_write_text(out / "report.md", _report(exp, summary))
     return summary

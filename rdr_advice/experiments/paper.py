@@ -1,13 +1,14 @@
-"""The numbers the authors report, for the report's side-by-side tables.
+"""The numbers the authors report, for the report's side-by-side tables and the claims.
 
-From [NCA] Bignold et al. 2021 (Tables 5, 6, 7) as gathered in
-``shared/reference/paper-facts.md``. Interactions are totals per experiment as printed; the
-percentages are the printed shares of steps with an interaction.
+From [NCA] Bignold et al. 2021, "Persistent rule-based interactive reinforcement learning"
+(Tables 5, 6, 7). Interactions are totals per experiment as printed; the percentages are the
+printed shares of steps with an interaction. :data:`INFERRED_STEPS_PER_RUN` is not printed by
+the authors: it is our inference from Table 5 (count / share).
 """
 
 from __future__ import annotations
 
-__all__ = ["TABLE5", "TABLE6", "TABLE7"]
+__all__ = ["TABLE5", "TABLE6", "TABLE7", "INFERRED_STEPS_PER_RUN"]
 
 #: Table 5, mountain car: user -> ((non-persistent interactions, %), (persistent, %))
 TABLE5 = {
@@ -29,3 +30,7 @@ TABLE6 = {
 
 #: Table 7, self-driving car: interactions of the state-based and rule-based agents
 TABLE7 = {"state-based": ("state-avoid", 232), "rule-based": ("rule-avoid", 2)}
+
+#: steps per run implied by Table 5's persistent counts and shares (an inference, rounded):
+#: PI-O 253 interactions at 0.46% of steps, PE-O 668 at 0.91%
+INFERRED_STEPS_PER_RUN = {"pi-o": 55_000, "pe-o": 73_000}

@@ -23,7 +23,15 @@ __all__ = ["RunRecord", "run_path", "load_run", "save_run"]
 
 @dataclass(frozen=True)
 class RunRecord:
-    """One run: ``steps[e]``, ``reward[e]`` and ``interactions[e]`` for each episode ``e``."""
+    """One run: ``steps[e]``, ``reward[e]`` and ``interactions[e]`` for each episode ``e``.
+
+    Optional (empty for agents or files without them): ``reuses[e]``, the steps of episode
+    ``e`` that followed stored advice; ``reuse_probability[e]``, the mean probability that PPR
+    followed the stored advice over the episode's steps where the model held some (``nan``,
+    written ``null``, where it held none); ``greedy_at[k]``, the number of training episodes
+    after which the ``k``-th greedy evaluation episode ran, with its ``greedy_steps[k]`` and
+    ``greedy_reward[k]``.
+    """
 
     key: str
     run: int
@@ -31,26 +39,70 @@ class RunRecord:
     steps: tuple[int, ...]
     reward: tuple[float, ...]
     interactions: tuple[int, ...]
+    reuses: tuple[int, ...] = ()
+    reuse_probability: tuple[float, ...] = ()
+    greedy_at: tuple[int, ...] = ()
+    greedy_steps: tuple[int, ...] = ()
+    greedy_reward: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.steps)
         if len(self.reward) != n or len(self.interactions) != n:
             raise ConfigError(f"run {self.run} of {self.key!r}: per-episode lists differ in length")
+        for name in ("reuses", "reuse_probability"):
+            if len(getattr(self, name)) not in (0, n):
+                raise ConfigError(f"run {self.run} of {self.key!r}: {name} has "
+                                  f"{len(getattr(self, name))} values for {n} episodes")
+        g = len(self.greedy_at)
+        if len(self.greedy_steps) != g or len(self.greedy_reward) != g:
+            raise ConfigError(f"run {self.run} of {self.key!r}: greedy lists differ in length")
 
     @classmethod
-    def from_arrays(cls, key: str, run: int, seed: int, steps, reward, interactions) -> "RunRecord":
+    def from_arrays(cls, key: str, run: int, seed: int, steps, reward, interactions, *,
+                    reuses=(), reuse_probability=(), greedy_at=(), greedy_steps=(),
+                    greedy_reward=()) -> "RunRecord":
         return cls(key, int(run), int(seed), tuple(int(s) for s in np.asarray(steps)),
                    tuple(float(r) for r in np.asarray(reward)),
-                   tuple(int(i) for i in np.asarray(interactions)))
+                   tuple(int(i) for i in np.asarray(interactions)),
+                   tuple(int(i) for i in np.asarray(reuses)),
+                   tuple(float(p) for p in np.asarray(reuse_probability)),
+                   tuple(int(e) for e in greedy_at),
+                   tuple(int(s) for s in np.asarray(greedy_steps)),
+                   tuple(float(r) for r in np.asarray(greedy_reward)))
+
+    @classmethod
+    def from_result(cls, key: str, seed: int, result, row: int) -> "RunRecord":
+        """Row ``row`` of an agent's training result (``agents``' ``TrainingResult``: its
+        per-episode arrays and the optional reuse and greedy fields)."""
+        probability = getattr(result, "reuse_probability", None)
+        greedy_steps = getattr(result, "greedy_steps", None)
+        greedy_rewards = getattr(result, "greedy_rewards", None)
+        return cls.from_arrays(
+            key, result.runs[row], seed, result.steps[row], result.rewards[row],
+            result.interactions[row],
+            reuses=result.reuses[row] if getattr(result, "reuses", None) is not None else (),
+            reuse_probability=probability[row] if probability is not None else (),
+            greedy_at=tuple(getattr(result, "greedy_at", ())),
+            greedy_steps=greedy_steps[row] if greedy_steps is not None else (),
+            greedy_reward=greedy_rewards[row] if greedy_rewards is not None else ())
 
     @property
     def episodes(self) -> int:
         return len(self.steps)
 
     def to_json(self) -> str:
-        return json.dumps({"key": self.key, "run": self.run, "seed": self.seed,
-                           "steps": list(self.steps), "reward": list(self.reward),
-                           "interactions": list(self.interactions)}, separators=(",", ":"))
+        data = {"key": self.key, "run": self.run, "seed": self.seed,
+                "steps": list(self.steps), "reward": list(self.reward),
+                "interactions": list(self.interactions)}
+        if self.reuses:
+            data["reuses"] = list(self.reuses)
+        if self.reuse_probability:
+            data["reuse_probability"] = [None if math.isnan(p) else p
+                                         for p in self.reuse_probability]
+        if self.greedy_at:
+            data.update(greedy_at=list(self.greedy_at), greedy_steps=list(self.greedy_steps),
+                        greedy_reward=list(self.greedy_reward))
+        return json.dumps(data, separators=(",", ":"), allow_nan=False)
 
 
 def run_path(out_dir: Path, key: str, run: int) -> Path:
@@ -71,9 +123,15 @@ def load_run(path: Path) -> RunRecord:
         record = RunRecord(str(data["key"]), int(data["run"]), int(data["seed"]),
                            tuple(int(s) for s in data["steps"]),
                            tuple(float(r) for r in data["reward"]),
-                           tuple(int(i) for i in data["interactions"]))
-    except (OSError, ValueError, KeyError, TypeError) as err:
+                           tuple(int(i) for i in data["interactions"]),
+                           tuple(int(i) for i in data.get("reuses", ())),
+                           tuple(math.nan if p is None else float(p)
+                                 for p in data.get("reuse_probability", ())),
+                           tuple(int(e) for e in data.get("greedy_at", ())),
+                           tuple(int(s) for s in data.get("greedy_steps", ())),
+                           tuple(float(r) for r in data.get("greedy_reward", ())))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
         raise ConfigError(f"{path}: not a run record ({err})") from None
-    if any(not math.isfinite(r) for r in record.reward):
-        raise ConfigError(f"{path}: reward holds a non-finite value")
+    if any(not math.isfinite(r) for r in record.reward + record.greedy_reward):
+        raise ConfigError(f"{path}: a reward holds a non-finite value")
     return record

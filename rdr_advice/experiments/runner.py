@@ -40,7 +40,8 @@ UNIT_RUNNER = "agents.experiments:run_unit"
 
 @dataclass(frozen=True)
 class Unit:
-    """One batch of work: runs ``runs`` of agent ``key`` in ``env`` for ``episodes`` episodes."""
+    """One batch of work: runs ``runs`` of agent ``key`` in ``env`` for ``episodes`` episodes,
+    under the experiment's configuration ``setup``."""
 
     experiment: str
     env: str
@@ -48,6 +49,8 @@ class Unit:
     runs: tuple[int, ...]
     episodes: int
     seed: int
+    setup: str = "paper"
+    greedy_every: int | None = None
 
 
 @dataclass(frozen=True)
@@ -55,8 +58,10 @@ class ExperimentConfig:
     """What to run and where to write it.
 
     ``runs``/``episodes`` default to the experiment's scale; ``agents`` to all its keys;
-    ``jobs`` processes (or Ray tasks in flight); ``chunk`` runs per unit (default: all runs of a
-    key in one batch, split further when there are more jobs than keys).
+    ``setup`` names the experiment's configuration (default: its ``default_setup``,
+    ``"paper"``); ``jobs`` processes (or Ray tasks in flight); ``chunk`` runs per unit
+    (default: all runs of a key in one batch, split further when there are more jobs than
+    keys).
     """
 
     name: str
@@ -70,9 +75,19 @@ class ExperimentConfig:
     chunk: int | None = None
     progress: bool | None = None
     unit_runner: str = UNIT_RUNNER
+    setup: str | None = None
+    greedy_every: int | None = None
+
+    def greedy_period(self, exp: Experiment) -> int | None:
+        """Training episodes between greedy evaluations: ``greedy_every`` when given (0: no
+        evaluation), else the configuration's."""
+        if self.greedy_every is None:
+            return exp.setup(self.setup).greedy_every
+        return self.greedy_every or None
 
     def resolve(self) -> tuple[Experiment, tuple[str, ...], int, int]:
         exp = experiment(self.name)
+        exp.setup(self.setup)  # a clear error for an unknown configuration
         keys = select_agents(exp, self.agents)
         runs = exp.runs if self.runs is None else self.runs
         episodes = exp.episodes if self.episodes is None else self.episodes
@@ -85,12 +100,21 @@ class ExperimentConfig:
             raise ConfigError(f"unknown backend {self.backend!r} (backends: {', '.join(BACKENDS)})")
         if self.chunk is not None and (not isinstance(self.chunk, int) or self.chunk < 1):
             raise ConfigError(f"chunk must be a positive integer, got {self.chunk!r}")
+        if self.greedy_every is not None and (isinstance(self.greedy_every, bool) or not
+                                              isinstance(self.greedy_every, int)
+                                              or self.greedy_every < 0):
+            raise ConfigError(f"--greedy-every must be a non-negative integer, got "
+                              f"{self.greedy_every!r}")
         return exp, keys, runs, episodes
 
 
 def plan_units(exp: Experiment, keys: Sequence[str], runs: int, episodes: int, seed: int,
-               jobs: int, chunk: int | None, todo: dict[str, list[int]]) -> list[Unit]:
+               jobs: int, chunk: int | None, todo: dict[str, list[int]],
+               setup: str | None = None, greedy_every: int | None = None) -> list[Unit]:
     """Cut the runs still to do into units (see :class:`ExperimentConfig`)."""
+    chosen = exp.setup(setup) if exp.setups else None
+    env = chosen.env if chosen is not None else exp.env
+    setup_name = chosen.name if chosen is not None else exp.default_setup
     if chunk is None:
         splits = max(1, math.ceil(jobs / max(1, len(keys))))
         chunk = max(1, math.ceil(runs / splits))
@@ -98,8 +122,8 @@ def plan_units(exp: Experiment, keys: Sequence[str], runs: int, episodes: int, s
     for key in keys:
         pending = todo.get(key, [])
         for start in range(0, len(pending), chunk):
-            units.append(Unit(exp.name, exp.env, key, tuple(pending[start:start + chunk]),
-                              episodes, seed))
+            units.append(Unit(exp.name, env, key, tuple(pending[start:start + chunk]),
+                              episodes, seed, setup_name, greedy_every))
     return units
 
 
@@ -171,7 +195,9 @@ def _check_manifest(out: Path, manifest: dict) -> None:
             old = json.loads(path.read_text(encoding="utf-8"))
         except ValueError:
             raise ConfigError(f"{path}: damaged manifest; remove it or choose another --out") from None
-        for field_name in ("experiment", "episodes", "seed"):
+        old.setdefault("config", "ours")  # folders written before configurations: the old default
+        old.setdefault("greedy_every", None)
+        for field_name in ("experiment", "config", "episodes", "seed", "greedy_every"):
             if old.get(field_name) != manifest[field_name]:
                 raise ConfigError(
                     f"{out} holds experiment {old.get('experiment')!r} with {field_name} = "
@@ -191,10 +217,14 @@ def run_experiment(config: ExperimentConfig) -> dict[str, list[RunRecord]]:
     exp, keys, runs, episodes = config.resolve()
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
-    _check_manifest(out, {"experiment": exp.name, "env": exp.env, "episodes": episodes,
-                          "seed": config.seed})
+    setup = exp.setup(config.setup)
+    greedy_every = config.greedy_period(exp)
+    _check_manifest(out, {"experiment": exp.name, "env": setup.env, "config": setup.name,
+                          "episodes": episodes, "seed": config.seed,
+                          "greedy_every": greedy_every})
     todo = _pending(out, keys, runs, episodes, config.seed)
-    units = plan_units(exp, keys, runs, episodes, config.seed, config.jobs, config.chunk, todo)
+    units = plan_units(exp, keys, runs, episodes, config.seed, config.jobs, config.chunk, todo,
+                       setup.name, greedy_every)
     show = sys.stderr.isatty() if config.progress is None else config.progress
     from tqdm.auto import tqdm
 

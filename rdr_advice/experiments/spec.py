@@ -8,11 +8,53 @@ drawn together in its plots. The numbers the paper reports for the same agents a
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from ..errors import ConfigError, did_you_mean
 
-__all__ = ["Experiment", "EXPERIMENTS", "experiment", "select_agents"]
+__all__ = ["Experiment", "Setup", "Variant", "EXPERIMENTS", "PPR_STUDY_SCHEDULES", "ROBOT_K_SWEEP",
+           "experiment", "select_agents"]
+
+
+@dataclass(frozen=True)
+class Setup:
+    """A named configuration of an experiment: every parameter that is not the agent's.
+
+    ``env`` is the environment the agents train on; ``ppr`` the keyword arguments of
+    :class:`~rdr_advice.ppr.PPRConfig` for the persistent agents; ``greedy_every`` the training
+    episodes between two greedy evaluation episodes (``None``: none); ``learner`` options the
+    learner reads (the robot's: ``{"robot": NAME}``, one of the DQN's named robot set-ups);
+    ``sources`` says, per parameter, where its value comes from: the authors' text, their
+    code, or our reading where neither pins it.
+    """
+
+    name: str
+    summary: str
+    env: str
+    ppr: Mapping[str, Any] = field(default_factory=dict)
+    greedy_every: int | None = 10
+    learner: Mapping[str, Any] = field(default_factory=dict)
+    sources: Mapping[str, str] = field(default_factory=dict)
+
+    def describe(self) -> dict:
+        """The set-up as a JSON-able dict (what ``summary.json`` and ``report.md`` record)."""
+        return {"name": self.name, "summary": self.summary, "env": self.env,
+                "ppr": dict(self.ppr), "greedy_every": self.greedy_every,
+                "learner": dict(self.learner), "sources": dict(self.sources)}
+
+
+@dataclass(frozen=True)
+class Variant:
+    """An agent key that is another agent with changed parameters: ``base`` (an agent key)
+    with ``ppr`` overriding the set-up's PPR parameters and ``learner`` its learner options
+    (e.g. the robot's ``{"n_clusters": 8}``); ``label`` explains it in reports."""
+
+    base: str
+    label: str
+    ppr: Mapping[str, Any] = field(default_factory=dict)
+    learner: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -21,7 +63,9 @@ class Experiment:
 
     ``agents`` lists the valid agent keys in report order; ``runs``/``episodes`` are the
     defaults; ``plot_groups`` maps a plot title to the keys drawn in it (``uql``/``dqn`` are
-    added as the reference where present).
+    added as the reference where present). ``setups`` are its named configurations
+    (``default_setup`` is run unless ``--config`` names another); ``variants`` define the keys
+    that are other agents with changed parameters (``pi-r@constant``).
     """
 
     name: str
@@ -32,6 +76,104 @@ class Experiment:
     reference: str
     plot_groups: dict = field(default_factory=dict)
     note: str = ""
+    setups: Mapping[str, Setup] = field(default_factory=dict)
+    default_setup: str = "paper"
+    variants: Mapping[str, Variant] = field(default_factory=dict)
+
+    def setup(self, name: str | None = None) -> Setup:
+        """The set-up called ``name`` (default: ``default_setup``); ``ConfigError`` listing the
+        valid names otherwise."""
+        name = self.default_setup if name is None else name
+        if name not in self.setups:
+            hint = did_you_mean(str(name), self.setups)
+            extra = f"; did you mean {hint!r}?" if hint else ""
+            raise ConfigError(f"unknown configuration {name!r} for experiment {self.name!r} "
+                              f"(configurations: {', '.join(self.setups)}){extra}")
+        return self.setups[name]
+
+    def agent(self, key: str) -> tuple[str, Variant | None]:
+        """The base agent key of ``key`` and its variant (``None`` for a plain key)."""
+        variant = self.variants.get(key)
+        return (key, None) if variant is None else (variant.base, variant)
+
+
+#: the PPR schedules of the PPR study, by the name used in its agent keys (``pi-r@NAME``)
+PPR_STUDY_SCHEDULES: dict[str, dict] = {
+    "linear": {"schedule": "episode-absolute", "decay": 0.05},
+    "constant": {"schedule": "constant"},
+    "floor-0.2": {"schedule": "episode-absolute", "decay": 0.05, "floor": 0.2},
+    "floor-0.5": {"schedule": "episode-absolute", "decay": 0.05, "floor": 0.5},
+    "mult-0.005": {"schedule": "episode-multiplicative", "decay": 0.005},
+    "mult-0.01": {"schedule": "episode-multiplicative", "decay": 0.01},
+    "entry-use": {"schedule": "entry-use", "decay": 0.05},
+    "entry-step": {"schedule": "entry-step", "decay": 0.05},
+}
+_SCHEDULE_LABELS = {
+    "linear": "psi 0.8, -0.05 per episode (0 after 16)",
+    "constant": "psi 0.8 for ever",
+    "floor-0.2": "psi 0.8, -0.05 per episode, never below 0.2",
+    "floor-0.5": "psi 0.8, -0.05 per episode, never below 0.5",
+    "mult-0.005": "psi 0.8 x 0.995 per episode",
+    "mult-0.01": "psi 0.8 x 0.99 per episode",
+    "entry-use": "a rate per stored state: 0.8, -0.05 each time it is followed",
+    "entry-step": "a rate per stored state: 0.8, -0.05 every step ([SEN] code's PPR.step)",
+}
+_STUDY_BASES = ("pi-o", "pi-r", "pe-o")
+_STUDY_VARIANTS = {f"{base}@{name}": Variant(base, f"{base} with PPR '{name}': "
+                                             f"{_SCHEDULE_LABELS[name]}", ppr=ppr)
+                   for name, ppr in PPR_STUDY_SCHEDULES.items() for base in _STUDY_BASES}
+
+#: the robot's k-means sweep ([SEN]: k = 2)
+ROBOT_K_SWEEP = (2, 8, 32)
+_ROBOT_K_VARIANTS = {f"bpa-r@k{k}": Variant("bpa-r", f"bpa-r with k-means k = {k}",
+                                            learner={"n_clusters": k}) for k in ROBOT_K_SWEEP}
+
+_MC = "rdr_advice/MountainCar-v0"
+_CAR = "rdr_advice/SelfDrivingCar-v0"
+_ROOM = "rdr_advice/DomesticRobot-v0"
+_ARENA = "rdr_advice/DomesticRobotArena-v0"
+
+#: the tabular experiments' "paper" PPR, chosen from the PPR study (docs/results.md)
+PAPER_PPR = {"schedule": "constant", "psi": 0.8}
+_PAPER_PPR_SOURCE = ("our reading, from the PPR study: [NCA]'s 'decreases by 5% each episode' "
+                     "cannot give the counts of its Table 5 (PI-O 253 interactions at 0.46% of "
+                     "steps need about 55,000 steps per run), constant psi comes closest")
+_OURS_PPR = {"schedule": "episode-absolute", "psi": 0.8, "decay": 0.05}
+_OURS_PPR_SOURCE = "[NCA] text 'decreases by 5% each episode' read as -0.05 per episode"
+_TABULAR_SOURCES = {"q_learning": "[NCA] (mountain car: alpha 0.25, gamma 0.9, epsilon 0.1, "
+                                  "20 x 20 bins, Q = 0; car: alpha 0.1, gamma 0.999, "
+                                  "epsilon 0.01)",
+                    "users": "[NCA] Table 1",
+                    "greedy_every": "ours (the paper reports no greedy evaluation)"}
+
+
+def _tabular_setups(env: str) -> dict[str, Setup]:
+    return {
+        "paper": Setup("paper", "the authors' parameters; PPR as the PPR study chose", env,
+                       ppr=PAPER_PPR, sources={**_TABULAR_SOURCES, "ppr": _PAPER_PPR_SOURCE}),
+        "ours": Setup("ours", "the first wave's reading: PPR decays 0.05 per episode", env,
+                      ppr=_OURS_PPR, sources={**_TABULAR_SOURCES, "ppr": _OURS_PPR_SOURCE}),
+    }
+
+
+_ROBOT_SETUPS = {
+    "paper": Setup("paper", "the [SEN] code's arena, reflex, trainer and PPR", _ARENA,
+                   ppr={"schedule": "entry-step", "psi": 0.8, "decay": 0.05},
+                   greedy_every=10, learner={"robot": "paper"},
+                   sources={"world": "[SEN] code (Supervisor.py): 1 m arena, centre start, "
+                                     "target within 0.08 m, four boxes, reflex driving",
+                            "ppr": "[SEN] code: per-cluster rate 0.8, -0.05 per decision "
+                                   "step, reset when advised, used in the random branch",
+                            "epsilon": "[SEN] code: x0.99 per episode, floor 0.01",
+                            "trainer": "[SEN] code: not silenced, stores its true action",
+                            "dqn": "our reading: a working DQN (the [SEN] code's barely "
+                                   "learns), see docs/dqn.md",
+                            "clusters": "[SEN]: k-means k = 2; features that keep the "
+                                        "heading are our reading"}),
+    "ours": Setup("ours", "the first wave's room: 8 m, target 8.8 m away, no reflex", _ROOM,
+                  ppr=_OURS_PPR, greedy_every=10, learner={"robot": "ours"},
+                  sources={"world": "ours (a furnished 8 m room)", "ppr": _OURS_PPR_SOURCE}),
+}
 
 
 _MC_AGENTS = (
@@ -55,18 +197,33 @@ EXPERIMENTS: dict[str, Experiment] = {
             "rule-based users": ("rule-full", "rule-half", "rule-quarter", "rule-middle"),
             "broad-persistent (clusters)": ("bpa-o", "bpa-r", "bpa-p"),
         },
-        note="[NCA] 100 experiments per agent, 500 episodes."),
+        note="[NCA] 100 experiments per agent, 500 episodes.", setups=_tabular_setups(_MC)),
     "self-driving-car": Experiment(
         name="self-driving-car", env="rdr_advice/SelfDrivingCar-v0",
         agents=("uql", "state-avoid", "rule-avoid", "bpa-r"), runs=30, episodes=300,
         reference="uql",
         plot_groups={"state-based vs rule-based": ("state-avoid", "rule-avoid", "bpa-r")},
-        note="the authors do not print the car's runs and episodes; 30 x 300 is our default."),
+        note="the authors do not print the car's runs and episodes; 30 x 300 is our default.",
+        setups=_tabular_setups(_CAR)),
     "robot": Experiment(
         name="robot", env="rdr_advice/DomesticRobot-v0", agents=("dqn", "npi-r", "bpa-r"),
         runs=3, episodes=500, reference="dqn",
         plot_groups={"DQN with advice": ("npi-r", "bpa-r")},
-        note="[SEN] code: 500 episodes of at most 300 steps; runs are not printed (3 is ours)."),
+        note="[SEN] code: 500 episodes of at most 300 steps; runs are not printed (3 is ours).",
+        setups=_ROBOT_SETUPS),
+    "robot-k": Experiment(
+        name="robot-k", env=_ARENA, agents=tuple(_ROBOT_K_VARIANTS), runs=3, episodes=500,
+        reference="bpa-r@k2", plot_groups={"k-means k": tuple(_ROBOT_K_VARIANTS)},
+        note="the bpa-r agent with k-means k = 2 ([SEN]), 8 and 32: interactions against "
+             "success.", setups=_ROBOT_SETUPS, variants=_ROBOT_K_VARIANTS),
+    "ppr-study": Experiment(
+        name="ppr-study", env=_MC, agents=("uql", "pi-r-noppr", *_STUDY_VARIANTS), runs=20,
+        episodes=500, reference="uql",
+        plot_groups={f"PPR '{name}'": (*(f"{base}@{name}" for base in _STUDY_BASES),
+                                        "pi-r-noppr") for name in PPR_STUDY_SCHEDULES},
+        note="mountain car, the PPR schedules of [NCA]'s text and the [SEN] code side by side "
+             "(20 runs x 500 episodes by default).",
+        setups={"paper": _tabular_setups(_MC)["paper"]}, variants=_STUDY_VARIANTS),
 }
 
 
