@@ -298,8 +298,9 @@ def _style(exp: Experiment, key: str) -> dict:
     return dict(color="0.3", linestyle="--") if key == exp.reference else {}
 
 
-def _save(plt, fig, path: Path) -> Path:
-    fig.tight_layout()
+def _save(plt, fig, path: Path, tight: bool = True) -> Path:
+    if tight:
+        fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)
@@ -386,22 +387,50 @@ def _greedy_plot(plt, exp: Experiment, summary: dict, records, out: Path, runs: 
 
 def _reuse_plot(plt, exp: Experiment, summary: dict, records, out: Path, runs: str) -> Path:
     episodes = summary["episodes"]
-    fig, (left, right) = _grid(plt, 2)
+    drawn = []
     for key, recs in records.items():
         share, probability = _reuse(key, recs, len(recs[0].steps))
+        if not (np.all(np.isnan(probability)) and not np.any(share)):
+            drawn.append((key, share, probability))
+    # many agents (the PPR study): a wider figure, and one legend for both panels below them
+    fig, (left, right) = plt.subplots(1, 2, figsize=(13.0, 4.2 + 0.22 * (len(drawn) // 4)),
+                                      squeeze=True)
+    # variants KEY@NAME: one colour per NAME, one line style per KEY (so no colour repeats
+    # for the PPR study's 8 schedules x 3 agents)
+    names = list(dict.fromkeys(key.partition("@")[2] or key for key, _, _ in drawn))
+    bases = list(dict.fromkeys(key.partition("@")[0] for key, _, _ in drawn if "@" in key))
+    colours = plt.get_cmap("tab10" if len(names) <= 10 else "tab20")
+    dashes = ("-", "--", ":", "-.")
+    for key, share, probability in drawn:
         x = np.arange(1, share.shape[1] + 1)
+        base, _, name = key.partition("@")
+        style = {"color": colours(names.index(name or key) % colours.N),
+                 "linestyle": dashes[bases.index(base) % len(dashes)] if name else "-",
+                 **_style(exp, key)}
         for ax, matrix in ((left, probability), (right, share)):
             if np.all(np.isnan(matrix)):
                 continue
             mean, lo, hi = interval_band(matrix, nan_policy="omit", what=key)
-            _band(ax, x, mean, lo, hi, key.upper(), _style(exp, key), clip=(0.0, 1.0))
-    _finish(left, "probability of following stored advice", "episode",
-            "mean reuse probability")
-    _finish(right, "share of steps that followed stored advice", "episode", "reuses / steps")
+            _band(ax, x, mean, lo, hi, key.upper(), style, clip=(0.0, 1.0))
+    for ax, title, ylabel in ((left, "probability of following stored advice",
+                               "mean reuse probability"),
+                              (right, "share of steps that followed stored advice",
+                               "reuses / steps")):
+        ax.set_title(title)
+        ax.set_xlabel("episode")
+        ax.set_ylabel(ylabel)
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+    handles, labels = right.get_legend_handles_labels()
+    if not handles:
+        handles, labels = left.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(4, max(1, len(labels))),
+               fontsize=8, frameon=False)
+    fig.subplots_adjust(bottom=0.12 + 0.034 * ((len(labels) + 3) // 4), top=0.84)
     fig.suptitle(f"{exp.name}: reuse of stored advice over {episodes} episodes\n(line: mean "
                  f"over {runs} (the runs with a value at the episode); band: 95% t interval, "
                  "cut to [0, 1])", fontsize=10)
-    return _save(plt, fig, out / "reuse.png")
+    return _save(plt, fig, out / "reuse.png", tight=False)
 
 
 def smoothing_window(episodes: int) -> int:
