@@ -4,11 +4,13 @@
 [SEN] CNN or the Nature one), an experience replay of uint8 frames (:mod:`agents.replay`), a
 target network copied every ``target_update_every`` steps and an epsilon-greedy policy whose
 epsilon falls linearly from ``epsilon_start`` to ``epsilon_end`` over ``epsilon_decay_steps``
-environment steps. Its advice machinery is the tabular agents' (:mod:`agents.tabular`): an
+agent steps (``epsilon_schedule="episode-multiplicative"``: ``epsilon_start`` times
+``epsilon_decay`` per finished episode, floored at ``epsilon_end``, the [SEN] code's).
+Its advice machinery is the tabular agents' (:mod:`agents.tabular`): an
 :class:`~rdr_advice.advice.AdviceModel`, a :class:`~rdr_advice.users.User` and
 :class:`~rdr_advice.ppr.PPR`.
 
-One step (informative advice)::
+One step (informative advice; ``reuse="before-policy"``, the default)::
 
     u            = 3 + user.uniforms_per_step uniforms from the run's "agent" stream
     stored       = advice_model.lookup(state)                     # persistent agents
@@ -23,12 +25,33 @@ One step (informative advice)::
         one gradient step on a batch of batch_size transitions
     every target_update_every steps: target network <- online network
 
+``reuse="random-branch"`` (the [SEN] code's ``normal_action``) consults stored advice only in
+the random branch of epsilon-greedy: with probability epsilon (u[0]) the random action (u[2]) is
+replaced by the stored one with the PPR probability (u[1]), else argmax Q. ``store_true_action``
+records the user's ``Response.true_action`` (the trainer's action before its accuracy noise,
+[SEN] code) instead of the executed one.
+
+An *agent step* is a step the agent acts on: every environment step of the room; with a reflex
+environment (the arena) a decision state, after which the environment drives by reflex to the
+next one (``info["world_steps"]``). Interactions, the replay (one transition from decision to
+decision, with the summed reward), learning, epsilon's linear schedule and PPR's ``end_step``
+count agent steps; the reported steps of an episode are its *world* steps (reflex included;
+``info["world_steps"]`` of its ``reset`` and ``step`` calls, 1 per step without it).
+
+Greedy evaluation (``train(episodes, greedy_every=N)``): after every ``N`` finished training
+episodes one greedy episode (argmax Q, no advice, no exploration, no learning, no user) on a
+separate copy of the environment, first reset with the run's ``"greedy"`` seed; it draws no
+random numbers, so the training is the same with or without it.
+
 A *state* as the advice models and users see it (:class:`~rdr_advice.advice.States`, one row):
 ``features`` are the environment's ``info["features"]`` (left/right distance, touch: what a
 person is shown and what the interaction log keeps), ``vector`` the image's embedding for the
-cluster models (:func:`image_features`: the grayscale image, mean-pooled ``downsample`` x
-``downsample``, flattened, in ``[0, 1]``, as [SEN] clustered flattened grayscale images). The
-vector is computed only for persistent models, which read it.
+cluster models (``cluster_features``, see :data:`CLUSTER_FEATURES`): ``"gray"``
+(:func:`image_features`: the grayscale image, mean-pooled ``downsample`` x ``downsample``,
+flattened, in ``[0, 1]``, as [SEN] clustered flattened grayscale images; 4 x 4 blocks wash the
+one heading pixel out) or ``"pose"`` (:func:`pose_features`: where the robot's blue disc is in
+the image and which way its white nose pixel points, which keeps the heading). The vector is
+computed only for persistent models, which read it.
 
 The learning target is ``reward_scale * r + gamma * (1 - terminated) * max_a' Q_target(s', a')``
 (``double_q``: the online network picks ``a'``); a truncated episode bootstraps from its final
@@ -51,7 +74,9 @@ The robot's experiments (:func:`run_robot`, keys ``dqn``, ``npi-r``, ``bpa-r``; 
 :class:`~rdr_advice.users.StateUser` whose oracle is the planner of
 :mod:`rdr_advice.users.robot_oracle` with the preset's accuracy and availability; the bpa
 agent's k-means ([SEN]: k = 2) is fitted on the images of the trainer driving its own copy of
-the room (``ClusterConfig.trainer_steps`` steps with ``trainer_epsilon`` random actions).
+the room (``ClusterConfig.trainer_steps`` agent steps with ``trainer_epsilon`` random actions).
+:data:`ROBOT_SETUPS` names two configurations: ``"ours"`` (the room, today's defaults) and
+``"paper"`` (the [SEN] code's arena, reflex, epsilon, PPR and trainer).
 """
 
 from __future__ import annotations
@@ -83,12 +108,22 @@ from .replay import ReplayBatch, ReplayBuffer
 from .streams import RunStreams, run_int_seed, run_seed_sequence
 from .tabular import TrainingResult
 
-__all__ = ["DQNConfig", "DQNAgent", "image_features", "RobotConfig", "ROBOT_ENV", "ROBOT_KEYS",
-           "ROBOT_CLUSTERS", "robot_spec", "build_robot_agent", "run_robot", "train_robot",
-           "make_robot_env", "trainer_images", "DEVICES",
-           "LOSSES", "resolve_device"]
+__all__ = ["DQNConfig", "DQNAgent", "image_features", "pose_features", "cluster_vectors",
+           "RobotConfig", "ROBOT_ENV", "ARENA_ENV", "ROBOT_ENVS", "ROBOT_KEYS", "ROBOT_CLUSTERS",
+           "ROBOT_SETUPS", "PAPER_ROBOT", "robot_setup", "robot_spec", "build_robot_agent",
+           "run_robot", "train_robot", "make_robot_env", "trainer_images", "DEVICES", "LOSSES",
+           "EPSILON_SCHEDULES", "REUSE_MODES", "CLUSTER_FEATURES", "resolve_device"]
 
 ROBOT_ENV = "rdr_advice/DomesticRobot-v0"
+#: the [SEN] code's arena (the robot's machinery with ``world="arena"``, reflex driving)
+ARENA_ENV = "rdr_advice/DomesticRobotArena-v0"
+ROBOT_ENVS = (ROBOT_ENV, ARENA_ENV)
+#: how epsilon falls: linearly over agent steps, or by a factor per finished episode ([SEN])
+EPSILON_SCHEDULES = ("linear", "episode-multiplicative")
+#: where stored advice is consulted: before the policy (ours), or in its random branch ([SEN])
+REUSE_MODES = ("before-policy", "random-branch")
+#: the cluster models' view of an image: pooled grayscale, or the robot's position and heading
+CLUSTER_FEATURES = ("gray", "pose")
 #: the robot experiment's agent keys (the lead's runner calls :func:`run_robot` with these)
 ROBOT_KEYS = ("dqn", "npi-r", "bpa-r")
 DEVICES = ("auto", "cpu", "cuda")
@@ -124,7 +159,13 @@ class DQNConfig:
     epsilon_end: float = 0.05
     """Exploration rate after ``epsilon_decay_steps`` steps, and from then on."""
     epsilon_decay_steps: int = 30_000
-    """Environment steps over which epsilon falls linearly (100 episodes of 300 steps)."""
+    """Agent steps over which epsilon falls linearly (100 episodes of 300 steps)."""
+    epsilon_schedule: str = "linear"
+    """``"linear"`` (over ``epsilon_decay_steps``) or ``"episode-multiplicative"``: epsilon
+    is ``max(epsilon_end, epsilon_start * epsilon_decay ** episodes)`` after ``episodes``
+    finished episodes (the [SEN] code: 1.0, x0.99, floor 0.01)."""
+    epsilon_decay: float = 0.99
+    """The factor per finished episode of ``"episode-multiplicative"``."""
     reward_scale: float = 0.01
     """Factor on the rewards the optimiser sees (reported rewards are unscaled)."""
     loss: str = "huber"
@@ -134,7 +175,8 @@ class DQNConfig:
     double_q: bool = False
     """Double DQN: the online network picks the next action, the target network values it."""
     max_episode_steps: int | None = None
-    """Episode limit; ``None`` keeps the environment's (the robot: 300, as in [SEN])."""
+    """Episode limit; ``None`` keeps the environment's (the robot: 300, as in [SEN]; the
+    arena counts them in world steps, reflex included)."""
     device: str = "auto"
     """``"auto"`` (CUDA when ``torch.cuda.is_available()``), ``"cpu"`` or ``"cuda"``."""
     num_threads: int | None = 1
@@ -155,7 +197,10 @@ class DQNConfig:
             raise ConfigError(f"loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
         if self.device not in DEVICES:
             raise ConfigError(f"device must be one of {', '.join(DEVICES)}, got {self.device!r}")
-        for name in ("gamma", "epsilon_start", "epsilon_end"):
+        if self.epsilon_schedule not in EPSILON_SCHEDULES:
+            raise ConfigError(f"epsilon_schedule must be one of {', '.join(EPSILON_SCHEDULES)}, "
+                              f"got {self.epsilon_schedule!r}")
+        for name in ("gamma", "epsilon_start", "epsilon_end", "epsilon_decay"):
             value = getattr(self, name)
             if not is_number(value) or not 0.0 <= value <= 1.0:
                 raise ConfigError(f"DQN {name} must be a number in [0, 1], got {value!r}")
@@ -188,8 +233,11 @@ class DQNConfig:
             raise ConfigError(f"num_threads must be a positive int or None, got "
                               f"{self.num_threads!r}")
 
-    def epsilon(self, step: int) -> float:
-        """Epsilon at environment step ``step`` (0-based) of the linear schedule."""
+    def epsilon(self, step: int, episodes: int = 0) -> float:
+        """Epsilon at agent step ``step`` (0-based) of the linear schedule, or after
+        ``episodes`` finished episodes of the multiplicative one."""
+        if self.epsilon_schedule == "episode-multiplicative":
+            return max(self.epsilon_end, self.epsilon_start * self.epsilon_decay ** episodes)
         frac = min(1.0, step / self.epsilon_decay_steps)
         return self.epsilon_start + frac * (self.epsilon_end - self.epsilon_start)
 
@@ -228,6 +276,56 @@ def image_features(frames: np.ndarray, downsample: int = 4) -> np.ndarray:
     return pooled.reshape(n, -1)
 
 
+#: the robot's colours in the image (``envs.domestic_robot.ROBOT_COLOUR`` and ``NOSE_COLOUR``)
+_BODY_COLOUR = (30, 70, 210)
+_NOSE_COLOUR = (255, 255, 255)
+
+
+def pose_features(frames: np.ndarray) -> np.ndarray:
+    """``(n, H, W, 3)`` uint8 frames of the robot -> ``(n, 4)`` float64 in ``[0, 1]``: the
+    column and row of the robot's centre (the mean of its blue disc and white nose pixels)
+    over the image's width and height, and ``(1 + cos h) / 2``, ``(1 + sin h) / 2`` of the
+    heading ``h`` the nose pixel points to from the centre (image up = north). Read from the
+    image alone, so the clusters see what the agent sees; unlike pooled grayscale they keep
+    the heading. A frame without the robot's pixels gives the centre of the image, heading 0.
+    """
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[3] != 3:
+        raise ConfigError(f"pose_features needs (n, H, W, 3) frames, got shape {frames.shape}")
+    n, h, w, _ = frames.shape
+    nose = (frames == np.array(_NOSE_COLOUR, dtype=frames.dtype)).all(axis=3)
+    body = (frames == np.array(_BODY_COLOUR, dtype=frames.dtype)).all(axis=3) | nose
+    rows = np.arange(h, dtype=np.float64)[None, :, None]
+    cols = np.arange(w, dtype=np.float64)[None, None, :]
+
+    def centre(mask):
+        count = mask.sum(axis=(1, 2)).astype(np.float64)
+        safe = np.maximum(count, 1.0)
+        return ((mask * rows).sum(axis=(1, 2)) / safe, (mask * cols).sum(axis=(1, 2)) / safe,
+                count > 0)
+
+    r, c, seen = centre(body)
+    nr, nc, nose_seen = centre(nose)
+    angle = np.where(nose_seen & seen, np.arctan2(r - nr, nc - c), 0.0)
+    out = np.empty((n, 4))
+    out[:, 0] = np.where(seen, c / max(w - 1, 1), 0.5)
+    out[:, 1] = np.where(seen, r / max(h - 1, 1), 0.5)
+    out[:, 2] = (1.0 + np.cos(angle)) / 2.0
+    out[:, 3] = (1.0 + np.sin(angle)) / 2.0
+    return out
+
+
+def cluster_vectors(frames: np.ndarray, kind: str = "gray", downsample: int = 4) -> np.ndarray:
+    """The cluster models' vectors of ``(n, 64, 64, 3)`` frames: ``"gray"``
+    (:func:`image_features` with ``downsample``) or ``"pose"`` (:func:`pose_features`)."""
+    if kind == "gray":
+        return image_features(frames, downsample)
+    if kind == "pose":
+        return pose_features(frames)
+    raise ConfigError(f"cluster features must be one of {', '.join(CLUSTER_FEATURES)}, got "
+                      f"{kind!r}")
+
+
 class DQNAgent:
     """One DQN learner on one environment, with an optional advice model, user and PPR.
 
@@ -239,12 +337,21 @@ class DQNAgent:
     for the unassisted DQN, else an informative user. ``ppr``: the reuse schedule (default psi
     0.8, -0.05 per episode). ``image_downsample``: the block size of :func:`image_features`.
     ``log_interactions``: keep one record per interaction in the result's log.
+    ``reuse``: ``"before-policy"`` (stored advice, with PPR, before epsilon-greedy) or
+    ``"random-branch"`` (only in epsilon-greedy's random branch, [SEN] code).
+    ``store_true_action``: a persistent agent stores the user's ``Response.true_action`` (the
+    user must report it: ``StateUser(report_true_action=True)``) instead of the executed
+    action. ``cluster_features``: ``"gray"`` or ``"pose"`` (:func:`cluster_vectors`).
+    ``greedy_env``: a function of no arguments that makes the environment greedy evaluation
+    plays in (default: ``gymnasium.make(env.spec)``, a copy of ``env``).
     """
 
     def __init__(self, env, *, seed: int, run: int = 0, config: DQNConfig | None = None,
                  advice_model: AdviceModel | None = None, user: User | None = None,
                  ppr: PPRConfig | None = None, image_downsample: int = 4,
-                 log_interactions: bool = False) -> None:
+                 log_interactions: bool = False, reuse: str = "before-policy",
+                 store_true_action: bool = False, cluster_features: str = "gray",
+                 greedy_env=None) -> None:
         self.config = config if config is not None else DQNConfig()
         if not isinstance(self.config, DQNConfig):
             raise ConfigError(f"config must be a DQNConfig, got {type(self.config).__name__}")
@@ -275,12 +382,30 @@ class DQNAgent:
         if user is not None and user.gives_rules:
             raise ConfigError("the DQN's advice models keep single-state advice; this user "
                               "hands over rules")
+        if reuse not in REUSE_MODES:
+            raise ConfigError(f"reuse must be one of {', '.join(REUSE_MODES)}, got {reuse!r}")
+        if not isinstance(store_true_action, bool):
+            raise ConfigError(f"store_true_action must be True or False, got "
+                              f"{store_true_action!r}")
+        if store_true_action and advice_model.persistent and (
+                user is None or not getattr(user, "reports_true_action", False)):
+            raise ConfigError("store_true_action needs a user that reports its true action "
+                              "(StateUser(..., report_true_action=True))")
+        if greedy_env is not None and not callable(greedy_env):
+            raise ConfigError(f"greedy_env must be a function that makes an environment, got "
+                              f"{type(greedy_env).__name__}")
         self.advice_model = advice_model
         self.user = user
         self.ppr = PPR(ppr if ppr is not None else PPRConfig(), 1)
+        self.reuse = reuse
+        self.store_true_action = store_true_action
         self.image_downsample = int(image_downsample)
-        image_features(np.zeros((1, *IMAGE_SHAPE), dtype=np.uint8), self.image_downsample)
+        self.cluster_features = cluster_features
+        cluster_vectors(np.zeros((1, *IMAGE_SHAPE), dtype=np.uint8), cluster_features,
+                        self.image_downsample)
         self.log_interactions = bool(log_interactions)
+        self.greedy_env = greedy_env
+        self._greedy: object | None = None   # the greedy evaluation's environment, made once
 
         if cfg.num_threads is not None:
             torch.set_num_threads(cfg.num_threads)
@@ -303,9 +428,10 @@ class DQNAgent:
         self._user_width = user.uniforms_per_step if user is not None else 0
         self.streams = RunStreams(seed, 3 + self._user_width, runs=[self.run], block=1024,
                                   purpose="agent")
-        self.steps = 0       # environment steps taken
+        self.steps = 0       # agent steps taken (decisions, with reflex)
         self.updates = 0     # gradient steps taken
         self.episodes = 0    # episodes finished
+        self.world_steps = 0  # environment world steps (reflex included)
         self._env_seeded = False
 
     # -- acting --------------------------------------------------------------------------
@@ -322,8 +448,8 @@ class DQNAgent:
             return int(q.argmax(dim=1)[0])
 
     def epsilon(self) -> float:
-        """Epsilon at the current step."""
-        return self.config.epsilon(self.steps)
+        """Epsilon at the current step (and episode)."""
+        return self.config.epsilon(self.steps, self.episodes)
 
     # -- learning ------------------------------------------------------------------------
     def batch_tensors(self, batch: ReplayBatch):
@@ -373,26 +499,38 @@ class DQNAgent:
         columns = ({name: np.array([value]) for name, value in feats.items()}
                    if feats else None)
         return States(1, features=columns,
-                      vector=image_features(frame[None], self.image_downsample) if vector
-                      else None)
+                      vector=cluster_vectors(frame[None], self.cluster_features,
+                                             self.image_downsample) if vector else None)
 
     # -- training ------------------------------------------------------------------------
-    def train(self, episodes: int, *, progress=False) -> TrainingResult:
-        """Run ``episodes`` episodes, learning as it goes; returns their per-episode steps,
-        rewards, interactions and reuses (a one-run :class:`~agents.tabular.TrainingResult`
-        whose ``q`` is empty: the values live in the network). Training can continue with
-        another call; this agent's first call resets the environment with the run's seed.
+    def train(self, episodes: int, *, progress=False,
+              greedy_every: int | None = None) -> TrainingResult:
+        """Run ``episodes`` episodes, learning as it goes; returns their per-episode steps
+        (world steps), rewards, interactions and reuses (a one-run
+        :class:`~agents.tabular.TrainingResult` whose ``q`` is empty: the values live in the
+        network), with ``reuse_probability`` (per episode, the mean over the agent steps on
+        which the advice model held advice of the probability of following it: psi, or with
+        ``reuse="random-branch"`` epsilon times psi; ``nan`` where none). Training can continue
+        with another call; this agent's first call resets the environment with the run's seed.
         ``progress``: ``True`` shows a tqdm bar of episodes; a callable is called with each
-        finished episode's increment instead (:mod:`agents.progress`). A ``KeyboardInterrupt``
-        (or a subclass, e.g. a person quitting the trainer) raised while training leaves with
-        the finished episodes' result as its ``result`` attribute."""
+        finished episode's increment instead (:mod:`agents.progress`). ``greedy_every=N``: one
+        greedy episode after every ``N`` finished episodes of this call (see the module
+        docstring): the result's ``greedy_at`` (the episode counts), ``greedy_steps`` and
+        ``greedy_rewards`` (``(1, G)``). A ``KeyboardInterrupt`` (or a subclass, e.g. a person
+        quitting the trainer) raised while training leaves with the finished episodes' result
+        as its ``result`` attribute."""
         if not is_int(episodes) or episodes < 1:
             raise ConfigError(f"episodes must be a positive int, got {episodes!r}")
+        if greedy_every is not None and (not is_int(greedy_every) or greedy_every < 1):
+            raise ConfigError(f"greedy_every must be a positive int or None, got "
+                              f"{greedy_every!r}")
         episodes = int(episodes)
         cfg = self.config
         env, replay, model, user, ppr = self.env, self.replay, self.advice_model, self.user, self.ppr
         persistent = model.persistent
         per_entry = ppr.config.per_entry
+        random_branch = self.reuse == "random-branch"
+        store_true = self.store_true_action and persistent
         names = self.action_names
         A = self.n_actions
         no_cover = np.zeros(1, dtype=bool)
@@ -401,6 +539,10 @@ class DQNAgent:
         rewards_out = np.zeros((1, episodes))
         inter_out = np.zeros((1, episodes), dtype=np.int64)
         reuse_out = np.zeros((1, episodes), dtype=np.int64)
+        prob_out = np.full((1, episodes), np.nan)
+        greedy_at: list[int] = []
+        greedy_steps: list[int] = []
+        greedy_rewards: list[float] = []
         log: list[dict] | None = [] if self.log_interactions else None
         bar = progress_bar(progress, episodes, "episodes")
         reset_seed = None if self._env_seeded else run_int_seed(self.seed, self.run, "env")
@@ -412,20 +554,32 @@ class DQNAgent:
         episodes_done = 0
 
         def finish(done: int) -> TrainingResult:
+            g = len(greedy_at)
             return TrainingResult((self.run,), steps_out[:, :done], rewards_out[:, :done],
                                   inter_out[:, :done], reuse_out[:, :done], np.zeros((1, 0, A)),
                                   log, info={"config": asdict(cfg), "ppr": asdict(ppr.config),
                                              "advice_type": INFORMATIVE, "seed": self.seed,
                                              "device": str(self.device),
-                                             "updates": self.updates, "agent_steps": self.steps})
+                                             "updates": self.updates, "agent_steps": self.steps,
+                                             "world_steps": self.world_steps,
+                                             "reuse": self.reuse},
+                                  reuse_probability=prob_out[:, :done].copy(),
+                                  greedy_at=tuple(greedy_at),
+                                  greedy_steps=np.array(greedy_steps, dtype=np.int64
+                                                        ).reshape(1, g),
+                                  greedy_rewards=np.array(greedy_rewards, dtype=np.float64
+                                                          ).reshape(1, g))
 
         try:
             for episode in range(episodes):
                 ep_steps = ep_inter = ep_reuse = 0
+                ep_world = int(info.get("world_steps", 0)) if isinstance(info, dict) else 0
                 ep_return = 0.0
+                ep_covered = 0
+                ep_prob = 0.0
                 while True:
                     u = self.streams.next()
-                    eps = cfg.epsilon(self.steps)
+                    eps = cfg.epsilon(self.steps, self.episodes)
                     states = None
                     action = -1
                     source = SOURCE_POLICY
@@ -434,7 +588,11 @@ class DQNAgent:
                         states = self._states(obs, info, True)
                         stored = model.lookup(states)
                         covered = stored.entry >= 0
-                        if ppr.reuse(stored.entry, u[:, 1])[0]:
+                        if covered[0]:
+                            ep_covered += 1
+                            rate = float(ppr.probability(stored.entry)[0])
+                            ep_prob += eps * rate if random_branch else rate
+                        if not random_branch and ppr.reuse(stored.entry, u[:, 1])[0]:
                             action = int(stored.value[0])
                             source = SOURCE_REUSE
                             ep_reuse += 1
@@ -442,6 +600,11 @@ class DQNAgent:
                         if u[0, 0] < eps:
                             action = min(int(u[0, 2] * A), A - 1)
                             source = SOURCE_EXPLORE
+                            if random_branch and persistent \
+                                    and ppr.reuse(stored.entry, u[:, 1])[0]:
+                                action = int(stored.value[0])
+                                source = SOURCE_REUSE
+                                ep_reuse += 1
                         else:
                             action = self.greedy_action(obs)
                     if user is not None:
@@ -453,21 +616,28 @@ class DQNAgent:
                         response = user.advise(query, u[:, 3:])
                         if response.given[0]:
                             advised = int(response.action[0])
+                            kept = response.action[:1]
+                            if store_true:
+                                kept = response.true_action[:1]
                             if log is not None:
-                                log.append({"run": self.run, "episode": self.episodes,
-                                            "step": ep_steps, "state": states.case(0),
-                                            "intended": names[action], "advice": names[advised],
-                                            "source": "state"})
+                                record = {"run": self.run, "episode": self.episodes,
+                                          "step": ep_steps, "state": states.case(0),
+                                          "intended": names[action], "advice": names[advised],
+                                          "source": "state"}
+                                if store_true:
+                                    record["stored"] = names[int(kept[0])]
+                                log.append(record)
                             action = advised
                             ep_inter += 1
                             if persistent:
-                                entries = model.record(one_run, states, response.action[:1])
+                                entries = model.record(one_run, states, kept)
                                 if per_entry:
                                     ppr.advised(one_run, entries)
                     next_obs, reward, terminated, truncated, info = env.step(action)
                     replay.push(action, reward, terminated, next_obs)
                     self.steps += 1
                     ep_steps += 1
+                    ep_world += int(info.get("world_steps", 1))
                     ep_return += float(reward)
                     if self.steps >= learning_starts and self.steps % train_every == 0 \
                             and len(replay):
@@ -479,13 +649,21 @@ class DQNAgent:
                     if terminated or truncated:
                         break
                     obs = next_obs
-                steps_out[0, episode] = ep_steps
+                self.world_steps += ep_world
+                steps_out[0, episode] = ep_world
                 rewards_out[0, episode] = ep_return
                 inter_out[0, episode] = ep_inter
                 reuse_out[0, episode] = ep_reuse
+                if ep_covered:
+                    prob_out[0, episode] = ep_prob / ep_covered
                 self.episodes += 1
                 episodes_done = episode + 1
                 ppr.end_episode(one_run)
+                if greedy_every is not None and episodes_done % greedy_every == 0:
+                    g_steps, g_reward = self.greedy_episode()
+                    greedy_at.append(episodes_done)
+                    greedy_steps.append(g_steps)
+                    greedy_rewards.append(g_reward)
                 if bar is not None:
                     bar.update(1)
                 if episode + 1 < episodes:
@@ -499,6 +677,46 @@ class DQNAgent:
             if bar is not None:
                 bar.close()
         return finish(done=episodes)
+
+    # -- greedy evaluation ---------------------------------------------------------------
+    def greedy_episode(self) -> tuple[int, float]:
+        """One greedy episode on the evaluation copy of the environment: argmax Q at every
+        agent step, no advice, no exploration, no learning, no user; returns its world steps
+        and reward. The copy is made on first use and reset then with the run's ``"greedy"``
+        seed (later episodes continue its generator), so evaluations are reproducible and
+        draw nothing from the training's streams."""
+        env = self._greedy
+        seed = None
+        if env is None:
+            env = self._greedy = self._make_greedy_env()
+            seed = run_int_seed(self.seed, self.run, "greedy")
+        obs, info = env.reset(seed=seed)
+        steps = int(info.get("world_steps", 0))
+        total = 0.0
+        while True:
+            obs, reward, terminated, truncated, info = env.step(self.greedy_action(obs))
+            steps += int(info.get("world_steps", 1))
+            total += float(reward)
+            if terminated or truncated:
+                return steps, total
+
+    def _make_greedy_env(self):
+        if self.greedy_env is not None:
+            return self.greedy_env()
+        spec = getattr(self.env, "spec", None)
+        if spec is None:
+            raise ConfigError("greedy evaluation needs a copy of the environment: make it with "
+                              "gymnasium.make, or pass greedy_env= (a function making one)")
+        import gymnasium
+
+        return gymnasium.make(spec)
+
+    def close(self) -> None:
+        """Close the training environment and the greedy evaluation's copy."""
+        if self._greedy is not None:
+            self._greedy.close()
+            self._greedy = None
+        self.env.close()
 
     # -- checkpoints ---------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -562,7 +780,11 @@ ROBOT_CLUSTERS = ClusterConfig(n_clusters=2, n_init=10, trainer_steps=1000, trai
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """Everything a robot run needs besides its key, seed and run (see :func:`run_robot`)."""
+    """Everything a robot run needs besides its key, seed and run (see :func:`run_robot`).
+
+    The defaults are the ``"ours"`` set-up (the room, the first wave's reading); ``"paper"``
+    (:data:`PAPER_ROBOT`) is the [SEN] code's. All fields are keyword arguments, validated.
+    """
 
     dqn: DQNConfig = field(default_factory=DQNConfig)
     """The DQN's parameters."""
@@ -577,7 +799,24 @@ class RobotConfig:
     availability: float | None = None
     """Override of the user's availability (default: the preset's)."""
     random_layout: bool = False
-    """Draw a new room layout every episode instead of the fixed room."""
+    """Draw a new room layout every episode instead of the fixed room (the room only)."""
+    env_id: str = ROBOT_ENV
+    """The environment: the room (:data:`ROBOT_ENV`) or the [SEN] arena (:data:`ARENA_ENV`,
+    reflex driving: the agent acts at decision states only)."""
+    reuse: str = "before-policy"
+    """Where stored advice is consulted (:data:`REUSE_MODES`): ``"before-policy"`` or the
+    [SEN] code's ``"random-branch"``."""
+    silence_covered: bool = True
+    """The persistent agents' user stays silent where the advice model covers the state
+    (``False``: the [SEN] code's trainer, advising at every decision it is available for)."""
+    store_true_action: bool = False
+    """Store the trainer's true action (before its accuracy noise, [SEN] code) instead of the
+    executed one."""
+    cluster_features: str = "gray"
+    """What the clusters read (:data:`CLUSTER_FEATURES`): ``"gray"`` (pooled grayscale) or
+    ``"pose"`` (the robot's position and heading, read from the image)."""
+    episodes: int = 500
+    """Episodes per run of this set-up ([SEN] code: 500); :func:`run_robot` takes its own."""
 
     def __post_init__(self) -> None:
         for name, kind in (("dqn", DQNConfig), ("ppr", PPRConfig), ("clusters", ClusterConfig)):
@@ -591,8 +830,57 @@ class RobotConfig:
             value = getattr(self, name)
             if value is not None and (not is_number(value) or not 0.0 <= value <= 1.0):
                 raise ConfigError(f"{name} must be None or a number in [0, 1], got {value!r}")
-        if not isinstance(self.random_layout, bool):
-            raise ConfigError(f"random_layout must be True or False, got {self.random_layout!r}")
+        for name in ("random_layout", "silence_covered", "store_true_action"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if self.env_id not in ROBOT_ENVS:
+            hint = did_you_mean(str(self.env_id), ROBOT_ENVS)
+            extra = f"; did you mean {hint!r}?" if hint else ""
+            raise ConfigError(f"the robot's env_id must be one of {', '.join(ROBOT_ENVS)}, got "
+                              f"{self.env_id!r}{extra}")
+        if self.random_layout and self.env_id != ROBOT_ENV:
+            raise ConfigError("random_layout draws rooms: it needs env_id "
+                              f"{ROBOT_ENV!r}, not {self.env_id!r}")
+        if self.reuse not in REUSE_MODES:
+            raise ConfigError(f"reuse must be one of {', '.join(REUSE_MODES)}, got "
+                              f"{self.reuse!r}")
+        if self.cluster_features not in CLUSTER_FEATURES:
+            raise ConfigError(f"cluster_features must be one of {', '.join(CLUSTER_FEATURES)}, "
+                              f"got {self.cluster_features!r}")
+        if not is_int(self.episodes) or self.episodes < 1:
+            raise ConfigError(f"episodes must be a positive int, got {self.episodes!r}")
+
+    def with_k(self, k: int) -> "RobotConfig":
+        """This configuration with k-means' ``k`` (``clusters.n_clusters``) replaced."""
+        return replace(self, clusters=replace(self.clusters, n_clusters=k))
+
+
+#: the [SEN] code's robot: the arena with reflex driving (300 world steps per episode, 500
+#: episodes), epsilon 1.0 x0.99 per episode (floor 0.01), per-cluster PPR rates (0.8, -0.05 per
+#: decision, reset when advised) used in epsilon-greedy's random branch, a trainer who is not
+#: silenced and whose true action is stored, k-means k = 2 on features that keep the heading.
+#: The DQN itself is ours (Adam, Huber loss, a replay and a target network: a working DQN; the
+#: [SEN] code's softmax output trained with squared error on raw rewards barely learns).
+PAPER_ROBOT = RobotConfig(
+    dqn=DQNConfig(epsilon_schedule="episode-multiplicative", epsilon_start=1.0,
+                  epsilon_decay=0.99, epsilon_end=0.01),
+    ppr=PPRConfig(psi=0.8, schedule="entry-step", decay=0.05),
+    clusters=ROBOT_CLUSTERS, env_id=ARENA_ENV, reuse="random-branch", silence_covered=False,
+    store_true_action=True, cluster_features="pose", episodes=500)
+
+#: the named robot set-ups: ``"ours"`` (the room, today's defaults) and ``"paper"`` ([SEN] code)
+ROBOT_SETUPS: dict[str, RobotConfig] = {"ours": RobotConfig(), "paper": PAPER_ROBOT}
+
+
+def robot_setup(name: str, *, k: int | None = None) -> RobotConfig:
+    """The named set-up of :data:`ROBOT_SETUPS`, with k-means' ``k`` replaced when given."""
+    if name not in ROBOT_SETUPS:
+        hint = did_you_mean(str(name), ROBOT_SETUPS)
+        extra = f"; did you mean {hint!r}?" if hint else ""
+        raise ConfigError(f"unknown robot set-up {name!r} (set-ups: "
+                          f"{', '.join(ROBOT_SETUPS)}){extra}")
+    config = ROBOT_SETUPS[name]
+    return config if k is None else config.with_k(k)
 
 
 def robot_spec(key: str | AgentSpec) -> AgentSpec:
@@ -630,11 +918,16 @@ def _profile(spec: AgentSpec, config: RobotConfig) -> UserProfile:
 
 
 def make_robot_env(config: RobotConfig, **kwargs):
-    """The robot's gymnasium environment with the config's episode limit and layout."""
+    """The robot's gymnasium environment (``config.env_id``) with the config's episode limit
+    (the room: the ``TimeLimit``; the arena: its own count of world steps) and layout."""
     import gymnasium
 
     import envs  # noqa: F401  (registers the environments)
 
+    if config.env_id == ARENA_ENV:
+        if config.dqn.max_episode_steps is not None:
+            kwargs["max_world_steps"] = config.dqn.max_episode_steps
+        return gymnasium.make(ARENA_ENV, **kwargs)
     if config.dqn.max_episode_steps is not None:
         kwargs["max_episode_steps"] = config.dqn.max_episode_steps
     return gymnasium.make(ROBOT_ENV, random_layout=config.random_layout, **kwargs)
@@ -644,7 +937,8 @@ def trainer_images(config: RobotConfig, *, seed: int, run: int, steps: int,
                    epsilon: float) -> np.ndarray:
     """``(steps, 64, 64, 3)`` images seen while the trainer (the planner) drives the run's own
     trainer copy of the room, taking a uniformly random action with probability ``epsilon``
-    (the run's ``"trainer"`` stream); episodes restart on reaching the target or the limit."""
+    (the run's ``"trainer"`` stream); episodes restart on reaching the target or the limit.
+    With reflex (the arena) the images are the decision states the trainer acts in."""
     from rdr_advice.users.robot_oracle import RobotOracle
 
     env = make_robot_env(config)
@@ -676,8 +970,9 @@ def build_robot_agent(key: str | AgentSpec, *, seed: int, run: int = 0,
     """A :class:`DQNAgent` on the domestic robot for an agent key (see :func:`robot_spec`):
     ``dqn``/``uql`` unassisted; ``non-persistent`` (``npi-*``) with the planner user and no
     memory; ``bpa`` (``bpa-*``) with k-means clusters of image features fitted on the trainer's
-    images, PPR and a user who never advises a covered cluster. ``env`` (default: a new one)
-    is the environment the agent trains on; the user's oracle reads its robot's pose."""
+    images, PPR and a user who never advises a covered cluster (unless the config's
+    ``silence_covered`` is off). ``env`` (default: a new one, :func:`make_robot_env`) is the
+    environment the agent trains on; the user's oracle reads its robot's pose."""
     spec = robot_spec(key)
     config = _robot_config(config)
     if env is None:
@@ -687,7 +982,9 @@ def build_robot_agent(key: str | AgentSpec, *, seed: int, run: int = 0,
     if spec.assisted:
         from rdr_advice.users.robot_oracle import RobotOracle
 
-        user = StateUser(RobotOracle([env]), _profile(spec, config), INFORMATIVE)
+        user = StateUser(RobotOracle([env]), _profile(spec, config), INFORMATIVE,
+                         silence_covered=config.silence_covered,
+                         report_true_action=config.store_true_action)
     if spec.kind == "bpa":
         cl = config.clusters
         n_actions = int(env.action_space.n)
@@ -698,11 +995,14 @@ def build_robot_agent(key: str | AgentSpec, *, seed: int, run: int = 0,
             model = KMeansAdvice(1, cl.n_clusters, n_actions, INFORMATIVE, n_init=cl.n_init)
             images = trainer_images(config, seed=seed, run=run, steps=cl.trainer_steps,
                                     epsilon=cl.trainer_epsilon)
-            model.fit_run(0, image_features(images, config.image_downsample),
+            model.fit_run(0, cluster_vectors(images, config.cluster_features,
+                                             config.image_downsample),
                           run_int_seed(seed, run, "clusters"))
     return DQNAgent(env, seed=seed, run=run, config=config.dqn, advice_model=model, user=user,
                     ppr=config.ppr, image_downsample=config.image_downsample,
-                    log_interactions=log_interactions)
+                    log_interactions=log_interactions, reuse=config.reuse,
+                    store_true_action=config.store_true_action,
+                    cluster_features=config.cluster_features)
 
 
 def _robot_config(config) -> RobotConfig:
@@ -717,25 +1017,32 @@ def _robot_config(config) -> RobotConfig:
 
 
 def run_robot(key: str, *, seed: int, run: int, episodes: int,
-              config: RobotConfig | DQNConfig | None = None, progress=False
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              config: RobotConfig | DQNConfig | None = None, progress=False,
+              greedy_every: int | None = None, k: int | None = None) -> TrainingResult:
     """Train one run of a robot agent (``dqn``, ``npi-r``, ``bpa-r``, ...) for ``episodes``
-    episodes; returns its per-episode ``(steps, reward, interactions)`` as ``(episodes,)``
-    arrays (int64, float64, int64). Runs are reproducible from ``(seed, run)``. ``progress``
-    as for :meth:`DQNAgent.train`."""
+    episodes and return its one-run :class:`~agents.tabular.TrainingResult` (``steps`` in
+    world steps, ``rewards``, ``interactions``, ``reuses``, ``reuse_probability`` and, with
+    ``greedy_every``, the greedy evaluation's fields). Runs are reproducible from ``(seed,
+    run)``. ``config``: a :class:`RobotConfig` (e.g. ``ROBOT_SETUPS["paper"]``), a
+    :class:`DQNConfig` or ``None`` (``"ours"``); ``k`` replaces k-means' number of clusters.
+    ``progress`` as for :meth:`DQNAgent.train`."""
+    config = _robot_config(config)
+    if k is not None:
+        config = config.with_k(k)
     agent = build_robot_agent(key, seed=seed, run=run, config=config)
     try:
-        result = agent.train(episodes, progress=progress if progress is not None else False)
+        return agent.train(episodes, progress=progress if progress is not None else False,
+                           greedy_every=greedy_every)
     finally:
-        agent.env.close()
-    return result.steps[0], result.rewards[0], result.interactions[0]
+        agent.close()
 
 
 def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 1,
                 episodes: int, config: RobotConfig | DQNConfig | None = None,
                 ppr: PPRConfig | None = None, accuracy: float | None = None,
                 availability: float | None = None, rules_path=None,
-                log_interactions: bool = False, progress=False) -> TrainingResult:
+                log_interactions: bool = False, progress=False,
+                greedy_every: int | None = None) -> TrainingResult:
     """Train runs of a robot agent one after the other (``runs``: R or the run ids) and gather
     them into one :class:`~agents.tabular.TrainingResult` (rows in run order), as
     ``rdr-advice train --env rdr_advice/DomesticRobot-v0`` does. ``ppr``, ``accuracy`` and
@@ -767,9 +1074,10 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
             agent = build_robot_agent(key, seed=seed, run=run, config=config,
                                       log_interactions=log_interactions)
             try:
-                parts.append(agent.train(episodes, progress=progress))
+                parts.append(agent.train(episodes, progress=progress,
+                                         greedy_every=greedy_every))
             finally:
-                agent.env.close()
+                agent.close()
     except KeyboardInterrupt as stop:
         # the finished runs and the interrupted run's finished episodes, as one result
         partial = getattr(stop, "result", None)
@@ -782,9 +1090,10 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
 
 def _gather_runs(runs, parts, episodes: int, log_interactions: bool) -> TrainingResult:
     """One :class:`TrainingResult` of one-run results, rows in run order; a run with fewer
-    than ``episodes`` episodes (stopped early) is padded with -1 (nan for rewards)."""
-    def padded(values, fill, dtype):
-        out = np.full((len(parts), episodes), fill, dtype=dtype)
+    than ``episodes`` episodes (stopped early) is padded with -1 (nan for rewards and reuse
+    probabilities); greedy evaluations a run did not reach hold -1 steps and nan rewards."""
+    def padded(values, fill, dtype, width=episodes):
+        out = np.full((len(parts), width), fill, dtype=dtype)
         for i, part in enumerate(parts):
             row = getattr(part, values)[0]
             out[i, :row.shape[0]] = row
@@ -797,9 +1106,17 @@ def _gather_runs(runs, parts, episodes: int, log_interactions: bool) -> Training
     info = dict(first.info)
     info["updates"] = [part.info["updates"] for part in parts]
     info["agent_steps"] = [part.info["agent_steps"] for part in parts]
+    if "world_steps" in first.info:
+        info["world_steps"] = [part.info.get("world_steps") for part in parts]
     done = np.array([part.steps.shape[1] for part in parts], dtype=np.int64)
+    greedy_at = max((part.greedy_at for part in parts), key=len)
+    g = len(greedy_at)
     return TrainingResult(tuple(runs), padded("steps", -1, np.int64),
                           padded("rewards", np.nan, np.float64),
                           padded("interactions", -1, np.int64), padded("reuses", -1, np.int64),
                           np.concatenate([p.q for p in parts]), log, episodes_done=done,
-                          info=info)
+                          info=info,
+                          reuse_probability=padded("reuse_probability", np.nan, np.float64),
+                          greedy_at=tuple(greedy_at),
+                          greedy_steps=padded("greedy_steps", -1, np.int64, g),
+                          greedy_rewards=padded("greedy_rewards", np.nan, np.float64, g))

@@ -5,7 +5,14 @@ machine. Runs ``rdr-advice experiment mountain-car`` through the library with ``
 a fresh folder (or the one given) and prints the wall time, the agent steps simulated and the
 steps per second, against the 600 s goal.
 
+The goal was set for the first wave's configuration, ``--config ours --greedy-every 0``. The
+``paper`` configuration (the default of the command) does more work: constant PPR keeps every
+persistent agent consulting its advice model, and a greedy evaluation episode after every 10
+training episodes adds up to 1,000 steps each (most informative agents' greedy policies never
+solve the task); its agent steps count training steps only.
+
     python benchmarks/experiments.py [--out DIR] [--runs 100] [--episodes 500] [--jobs 2]
+                                     [--config ours] [--greedy-every 0]
 """
 
 from __future__ import annotations
@@ -31,17 +38,23 @@ def main() -> int:
     parser.add_argument("--episodes", type=int, default=500)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--agents")
+    parser.add_argument("--config", default="ours", help="the experiment's configuration "
+                        "(default: ours, the workload of the 600 s goal)")
+    parser.add_argument("--greedy-every", type=int, default=0,
+                        help="greedy evaluation every N episodes (default: 0, none)")
     args = parser.parse_args()
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="mc-grid-"))
     config = ExperimentConfig("mountain-car", out=out, runs=args.runs, episodes=args.episodes,
-                              jobs=args.jobs, agents=args.agents, progress=True)
+                              jobs=args.jobs, agents=args.agents, progress=True,
+                              setup=args.config, greedy_every=args.greedy_every)
     started = time.perf_counter()
     reproduce(config)
     elapsed = time.perf_counter() - started
     summary = json.loads((out / "summary.json").read_text())
     steps = sum(a["steps"] * a["runs"] for a in summary["agents"].values())
     print(f"mountain-car grid: {len(summary['agents'])} agents x {args.runs} runs x "
-          f"{args.episodes} episodes, --jobs {args.jobs}")
+          f"{args.episodes} episodes, --jobs {args.jobs}, --config {args.config}, "
+          f"--greedy-every {args.greedy_every}")
     print(f"wall time: {elapsed:.1f} s   (goal <= 600 s: {elapsed / 600:.2f} of it)")
     print(f"agent steps: {steps:,.0f}   ({steps / elapsed:,.0f} steps/s overall)")
     print(f"results in {out}")

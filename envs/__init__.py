@@ -6,7 +6,14 @@ id                                        entry point                           
 ``rdr_advice/MountainCar-v0``             :class:`envs.mountain_car.MountainCarEnv`     1,000
 ``rdr_advice/SelfDrivingCar-v0``          :class:`envs.self_driving_car.SelfDrivingCarEnv`  3,000
 ``rdr_advice/DomesticRobot-v0``           :class:`envs.domestic_robot.DomesticRobotEnv`   300
+``rdr_advice/DomesticRobotArena-v0``      :class:`envs.domestic_robot.DomesticRobotEnv`   300 [*]_
 ========================================  ===========================================  =======
+
+.. [*] the arena (``world="arena"``, the [SEN] code's world) drives by reflex and counts its
+   300 *world* steps itself (``max_world_steps``); it is registered without a ``TimeLimit``.
+
+:data:`ENV_IDS` are the three worlds; :data:`ALL_ENV_IDS` adds the arena, a variant of the
+robot's world registered beside it.
 
 The mountain car's ``vector_entry_point`` is :class:`envs.mountain_car.MountainCarVectorEnv`
 (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``). Registration is
@@ -28,7 +35,7 @@ from rdr_advice.errors import ConfigError, did_you_mean
 
 from ._common import InvalidActionError, ResetNeededError
 
-__all__ = ["ENV_IDS", "register_envs", "schema_of", "InvalidActionError", "ResetNeededError"]
+__all__ = ["ENV_IDS", "ALL_ENV_IDS", "ARENA_ID", "register_envs", "schema_of", "InvalidActionError", "ResetNeededError"]
 
 _SPECS = {
     "rdr_advice/MountainCar-v0": dict(
@@ -46,11 +53,24 @@ _SPECS = {
     ),
 }
 
+#: the three worlds (one module each)
 ENV_IDS: tuple[str, ...] = tuple(_SPECS)
+
+#: the [SEN] code's arena: the domestic robot's machinery with ``world="arena"``
+ARENA_ID = "rdr_advice/DomesticRobotArena-v0"
+_SPECS[ARENA_ID] = dict(
+    entry_point="envs.domestic_robot:DomesticRobotEnv",
+    kwargs={"world": "arena", "max_world_steps": 300},
+    max_episode_steps=None,
+)
+
+#: every id this package registers: the three worlds and the arena
+ALL_ENV_IDS: tuple[str, ...] = tuple(_SPECS)
 
 
 def register_envs() -> None:
-    """Register the three environments with gymnasium (ids already registered are kept)."""
+    """Register the environments (:data:`ALL_ENV_IDS`) with gymnasium (ids already registered
+    are kept)."""
     for env_id, spec in _SPECS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, **spec)

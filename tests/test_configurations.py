@@ -144,3 +144,54 @@ def test_greedy_every_overrides_the_configuration_and_zero_turns_it_off(tmp_path
     assert records["pi-r"][0].greedy_at == ()
     with pytest.raises(ConfigError, match="--greedy-every must be a non-negative integer"):
         ExperimentConfig("mountain-car", out=tmp_path, greedy_every=-1).resolve()
+
+
+def test_the_robot_experiment_runs_the_authors_arena_by_default_end_to_end(tmp_path):
+    import csv
+
+    from rdr_advice.experiments import reproduce
+
+    summary = reproduce(ExperimentConfig("robot", out=tmp_path, runs=2, episodes=3,
+                                         agents="dqn,bpa-r", greedy_every=1, progress=False))
+    assert summary["env"] == "rdr_advice/DomesticRobotArena-v0"
+    assert summary["config"]["name"] == "paper" and summary["config"]["learner"] == {
+        "robot": "paper"}
+    assert summary["config"]["ppr"]["schedule"] == "entry-step"
+    for key in ("dqn", "bpa-r"):
+        agent = summary["agents"][key]
+        assert agent["greedy_at"] == [1, 2, 3]
+        steps = np.array(agent["steps_per_episode"])
+        assert np.all(steps <= 300)  # world steps, reflex included, within the arena's limit
+        share = np.array(agent["success_per_episode"])
+        assert np.all((share >= 0) & (share <= 1))
+        lo, hi = agent["success_rate"]["ci95"]
+        assert lo <= agent["success_rate"]["mean"] <= hi
+        rows = list(csv.DictReader((tmp_path / f"{key}.csv").open()))
+        assert len(rows) == 6 and all(row["greedy_steps"] != "" for row in rows)
+    assert summary["agents"]["dqn"]["interactions"] == 0 < summary["agents"]["bpa-r"]["interactions"]
+    report = (tmp_path / "report.md").read_text()
+    assert "## Interactions against success" in report and "DomesticRobotArena-v0" in report
+    assert (tmp_path / "success.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_the_robot_experiments_cut_their_runs_into_one_run_units():
+    from rdr_advice.experiments.runner import plan_units
+
+    units = plan_units(experiment("robot"), ("dqn", "bpa-r"), 3, 5, 0, 2, None,
+                       {"dqn": [0, 1, 2], "bpa-r": [0, 1, 2]})
+    assert [u.runs for u in units] == [(0,), (1,), (2,)] * 2
+    assert {u.env for u in units} == {"rdr_advice/DomesticRobotArena-v0"}
+    tabular = plan_units(experiment("mountain-car"), ("uql",), 4, 5, 0, 2, None, {"uql": [0, 1, 2, 3]})
+    assert [u.runs for u in tabular] == [(0, 1), (2, 3)]
+
+
+def test_a_k_sweep_key_trains_bpa_r_with_its_k_as_run_robot_does():
+    from agents.dqn import ROBOT_SETUPS, run_robot
+
+    record = run_unit(Unit("robot-k", "rdr_advice/DomesticRobotArena-v0", "bpa-r@k8", (1,), 2,
+                           4, "paper"))[0]
+    direct = run_robot("bpa-r", seed=4, run=1, episodes=2, config=ROBOT_SETUPS["paper"], k=8)
+    assert record.run == 1 and record.key == "bpa-r@k8"
+    assert record.steps == tuple(direct.steps[0]) and record.interactions == tuple(
+        direct.interactions[0])
+    assert record.reward == pytest.approx(tuple(direct.rewards[0]))

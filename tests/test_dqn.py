@@ -32,6 +32,11 @@ TINY_ROBOT = RobotConfig(dqn=TINY, clusters=ClusterConfig(n_clusters=2, n_init=2
                                                           trainer_steps=120))
 
 
+def _arrays(result):
+    """A one-run result's per-episode (steps, rewards, interactions)."""
+    return result.steps[0], result.rewards[0], result.interactions[0]
+
+
 def _frames(n: int, seed: int = 0) -> np.ndarray:
     return np.random.default_rng(seed).integers(0, 256, (n, 64, 64, 3), dtype=np.uint8)
 
@@ -196,8 +201,8 @@ def test_the_planner_reaches_the_target_from_random_free_poses():
 def test_a_fully_accurate_always_available_user_takes_the_dqn_to_the_target():
     cfg = RobotConfig(dqn=DQNConfig(learning_starts=10_000, num_threads=1), accuracy=1.0,
                       availability=1.0)
-    steps, reward, interactions = run_robot("non-persistent", seed=0, run=0, episodes=1,
-                                            config=cfg)
+    steps, reward, interactions = _arrays(run_robot("non-persistent", seed=0, run=0,
+                                                    episodes=1, config=cfg))
     assert steps[0] < 60 and reward[0] > 990
     assert interactions[0] == steps[0]          # it advised every step, each counted once
 
@@ -219,8 +224,8 @@ def test_the_advisor_module_imports_neither_torch_nor_pymunk():
 @pytest.mark.parametrize("key", ["dqn", "npi-r", "bpa-r"])
 def test_each_robot_key_trains_and_reports_per_episode_arrays(key):
     calls = []
-    steps, reward, interactions = run_robot(key, seed=1, run=0, episodes=2, config=TINY_ROBOT,
-                                            progress=calls.append)
+    steps, reward, interactions = _arrays(run_robot(key, seed=1, run=0, episodes=2,
+                                                    config=TINY_ROBOT, progress=calls.append))
     assert calls == [1, 1]  # one increment per finished episode
     assert steps.shape == reward.shape == interactions.shape == (2,)
     assert steps.dtype == np.int64 and interactions.dtype == np.int64
@@ -246,7 +251,7 @@ def test_training_takes_gradient_steps_and_lowers_the_loss_on_a_fixed_batch():
 
 def test_a_non_persistent_user_is_counted_only_when_it_advises():
     silent = RobotConfig(dqn=TINY, availability=0.0)
-    _, _, interactions = run_robot("npi-r", seed=2, run=0, episodes=2, config=silent)
+    _, _, interactions = _arrays(run_robot("npi-r", seed=2, run=0, episodes=2, config=silent))
     assert (interactions == 0).all()
     agent = build_robot_agent("npi-r", seed=2, config=TINY_ROBOT, log_interactions=True)
     result = agent.train(2)
@@ -267,8 +272,8 @@ def test_the_bpa_user_advises_each_cluster_at_most_once_and_the_agent_reuses_it(
 
 
 def test_the_same_seed_gives_the_same_run_and_another_seed_another():
-    first = run_robot("bpa-r", seed=7, run=1, episodes=2, config=TINY_ROBOT)
-    again = run_robot("bpa-r", seed=7, run=1, episodes=2, config=TINY_ROBOT)
+    first = _arrays(run_robot("bpa-r", seed=7, run=1, episodes=2, config=TINY_ROBOT))
+    again = _arrays(run_robot("bpa-r", seed=7, run=1, episodes=2, config=TINY_ROBOT))
     for a, b in zip(first, again):
         assert np.array_equal(a, b)
     a = build_robot_agent("dqn", seed=7, config=TINY_ROBOT)
@@ -318,7 +323,7 @@ def test_the_dqn_refuses_evaluative_users_and_batched_models():
 def test_train_robot_gathers_runs_in_order():
     result = train_robot("npi-r", seed=5, runs=[1, 0], episodes=1, config=TINY_ROBOT)
     assert result.runs == (1, 0) and result.steps.shape == (2, 1)
-    alone = run_robot("npi-r", seed=5, run=0, episodes=1, config=TINY_ROBOT)
+    alone = _arrays(run_robot("npi-r", seed=5, run=0, episodes=1, config=TINY_ROBOT))
     assert np.array_equal(result.steps[1], alone[0])
     assert np.array_equal(result.rewards[1], alone[1])
 
@@ -359,6 +364,7 @@ def test_an_interrupted_robot_run_keeps_the_episodes_that_finished():
         agent.train(5, progress=stop_after_one)
     agent.env.close()
     result = stopped.value.result
-    steps, reward, interactions = run_robot("npi-r", seed=4, run=0, episodes=1, config=TINY_ROBOT)
+    steps, reward, interactions = _arrays(run_robot("npi-r", seed=4, run=0, episodes=1,
+                                                    config=TINY_ROBOT))
     assert result.steps.tolist() == [steps.tolist()]
     assert result.interactions.tolist() == [interactions.tolist()]

@@ -1,6 +1,8 @@
-"""Domestic robot: the image, the rewards, collisions, the target, the sensors and layouts."""
+"""Domestic robot: the image, the rewards, collisions, the target, the sensors and layouts; the
+[SEN] arena: its geometry, reflex and decision steps, the world-step limit."""
 
 import math
+import re
 from collections import deque
 
 import gymnasium as gym
@@ -8,8 +10,10 @@ import numpy as np
 import pytest
 
 import envs  # noqa: F401  (registers the ids)
-from envs.domestic_robot import (FIXED_LAYOUT, SCHEMA, START_POSE, TARGET, Box, Circle,
-                                 DomesticRobotEnv, RobotPose, _target_reachable)
+from envs.domestic_robot import (ARENA_LAYOUT, ARENA_START_POSE, ARENA_TARGET, FIXED_LAYOUT,
+                                 NOSE_COLOUR, ROBOT_COLOUR, SCHEMA, START_POSE, TARGET, Box,
+                                 Circle, DomesticRobotEnv, RobotPose, SquareTarget,
+                                 _target_reachable)
 from rdr_advice.errors import ConfigError
 
 ID = "rdr_advice/DomesticRobot-v0"
@@ -190,3 +194,199 @@ def test_bad_start_poses_are_rejected(pose):
 def test_random_layout_must_be_a_boolean():
     with pytest.raises(ConfigError, match="random_layout must be True or False"):
         DomesticRobotEnv(random_layout=1)
+
+
+# -- the [SEN] arena -----------------------------------------------------------------------
+ARENA = "rdr_advice/DomesticRobotArena-v0"
+
+
+def arena(**kwargs) -> DomesticRobotEnv:
+    return DomesticRobotEnv(world="arena", **kwargs)
+
+
+def test_the_arena_is_registered_with_its_own_world_step_limit_and_passes_the_checker():
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    assert envs.ARENA_ID == ARENA and ARENA in envs.ALL_ENV_IDS and ARENA not in envs.ENV_IDS
+    env = gym.make(ARENA)
+    assert env.spec.max_episode_steps is None            # no TimeLimit over decisions
+    assert env.unwrapped.max_world_steps == 300 and env.unwrapped.reflex
+    assert env.observation_space == gym.spaces.Box(0, 255, (64, 64, 3), np.uint8)
+    assert envs.schema_of(ARENA) is SCHEMA
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(gym.make(ARENA).unwrapped)
+        check_env(gym.make(ARENA))
+
+
+def test_the_arena_is_the_sen_world_a_metre_square_with_four_boxes():
+    env = arena()
+    assert (env.room_origin, env.room_size) == (-0.5, 1.0)
+    assert env.start_pose == ARENA_START_POSE == RobotPose(0.0, 0.0, 1.5 * math.pi)
+    assert env.target == ARENA_TARGET == SquareTarget(-0.3, -0.3, 0.08)
+    assert math.hypot(env.target.x, env.target.y) == pytest.approx(0.42, abs=0.005)
+    assert len(env.obstacles) == 4 and env.obstacles == ARENA_LAYOUT
+    assert env.robot_radius == 0.045 and env.step_length == 0.01
+    assert env.sensors.sensor_range == 0.15
+    assert env.obstacle_distance == pytest.approx(0.05 + 0.1 * 524 / 1024)  # reading > 500
+    # the yellow box walls the target's pocket off from the east
+    assert env.collides(-0.14, -0.3) and not env.collides(-0.3, -0.3)
+    # touching or leaving the arena is a collision
+    assert env.collides(0.46, 0.0) and env.collides(0.0, -0.6) and not env.collides(0.4, 0.0)
+
+
+def test_the_arena_target_is_reached_within_008_in_x_and_in_y_after_any_world_step():
+    env = arena(reflex=False)
+    env.reset(options={"pose": (-0.3 + 0.079, -0.3 - 0.079, 0.0)})
+    assert env.transition(env.pose, TURN_LEFT).reached          # a turn in the zone counts
+    assert not env.transition((-0.3 + 0.081, -0.3, 0.0), TURN_LEFT).reached
+    _, reward, terminated, truncated, info = env.step(TURN_LEFT)
+    assert (reward, terminated, truncated, info["reached"]) == (1000.0, True, False, True)
+
+
+def test_reset_drives_by_reflex_to_the_first_decision_state():
+    env = arena()
+    obs, info = env.reset(seed=0)
+    steps = info["world_steps"]
+    assert steps > 10 and env.world_steps == steps
+    assert env.pose.x == pytest.approx(0.0, abs=1e-9)
+    assert env.pose.y == pytest.approx(-0.01 * steps)
+    assert env.sees_obstacle(env.pose)                         # the south wall ahead
+    before = RobotPose(0.0, -0.01 * (steps - 1), ARENA_START_POSE.heading)
+    assert not env.sees_obstacle(before)                       # the step before was free
+    features = info["features"]
+    assert min(features["left_distance"], features["right_distance"]) * 0.15 \
+        < env.obstacle_distance
+
+
+def test_every_step_ends_at_a_decision_and_its_world_steps_add_up_to_the_episode():
+    env = gym.make(ARENA)
+    robot = env.unwrapped
+    rng = np.random.default_rng(0)
+    _, info = env.reset(seed=0)
+    total = info["world_steps"]
+    while True:
+        _, reward, terminated, truncated, info = env.step(int(rng.integers(3)))
+        total += info["world_steps"]
+        assert total == robot.world_steps
+        assert SCHEMA.check(info["features"]) == info["features"]
+        if terminated or truncated:
+            break
+        assert robot.sees_obstacle(robot.pose)                 # the agent is only asked here
+    assert truncated and total == 300                          # never past the limit
+
+
+def test_a_reflex_step_is_the_action_then_world_steps_forward_until_an_obstacle():
+    env, plain = arena(), arena(reflex=False)
+    env.reset(seed=0)
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        action = int(rng.integers(3))
+        start = env.pose
+        expected = env.advance(start, action)
+        _, reward, terminated, _, info = env.step(action)
+        assert (env.pose, info["world_steps"]) == (expected.pose, expected.world_steps)
+        # the same by hand on the env without reflex, one world step at a time
+        plain.reset(options={"pose": start})
+        _, total, *_ = plain.step(action)
+        for _ in range(info["world_steps"] - 1):
+            assert not env.sees_obstacle(plain.pose)
+            _, r, *_ = plain.step(FORWARD)
+            total += r
+        assert plain.pose == pytest.approx(env.pose) and total == pytest.approx(reward)
+        if terminated:
+            break
+
+
+def test_a_collision_on_the_way_costs_100_and_the_reflex_goes_on_from_the_start():
+    env = arena()
+    env.reset(seed=0)                        # facing the south wall
+    total, collided = 0.0, None
+    for _ in range(30):
+        _, reward, _, _, info = env.step(FORWARD)
+        total += reward
+        if info["features"]["touch"]:
+            collided = info
+            break
+    assert collided is not None and reward == -100.0 and collided["collisions"] == 1
+    # back at the start, then driven by reflex to the same first decision as after reset
+    first = arena()
+    first.reset()
+    assert env.pose == pytest.approx(first.pose)
+    assert collided["world_steps"] == first.world_steps + 1
+
+
+def test_the_arena_world_step_limit_truncates_inside_a_reflex_run():
+    env = arena(max_world_steps=50)
+    _, info = env.reset(seed=0)
+    total = info["world_steps"]
+    while True:
+        _, _, terminated, truncated, info = env.step(TURN_RIGHT)
+        total += info["world_steps"]
+        if terminated or truncated:
+            break
+    assert truncated and total == 50 == env.world_steps
+    assert arena(max_world_steps=None).max_world_steps is None
+
+
+def test_the_arena_image_shows_the_boxes_and_the_robot_but_not_the_target():
+    env = arena()
+    obs, _ = env.reset(seed=0)
+    body = np.argwhere((obs == ROBOT_COLOUR).all(axis=2))
+    nose = np.argwhere((obs == NOSE_COLOUR).all(axis=2))
+    assert len(nose) == 1 and len(body) > 15
+    centre = np.vstack([body, nose]).mean(axis=0)              # rows, columns
+    x, y = env.pose.x, env.pose.y
+    assert centre == pytest.approx(((0.5 - y) * 64, (x + 0.5) * 64), abs=1.0)
+    assert nose[0][0] > centre[0]                              # facing south: below the centre
+    colours = {tuple(c) for c in obs.reshape(-1, 3)}
+    assert (40, 170, 70) not in colours                        # no target marker
+    assert len(colours) >= 7  # floor, walls, four boxes, robot, nose
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"world": "kitchen"}, "world must be one of 'room', 'arena'"),
+    ({"world": "arena", "random_layout": True}, "random_layout draws rooms"),
+    ({"reflex": True}, "reflex=True needs world='arena'"),
+    ({"world": "arena", "max_world_steps": 0}, "max_world_steps must be a positive int"),
+], ids=["unknown-world", "random-arena", "room-reflex", "zero-limit"])
+def test_bad_world_arguments_are_refused(kwargs, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        DomesticRobotEnv(**kwargs)
+
+
+def test_the_same_actions_give_the_same_arena_episode():
+    def trace(seed):
+        env = gym.make(ARENA)
+        rng = np.random.default_rng(seed)
+        obs, info = env.reset(seed=seed)
+        out = [obs.tobytes(), info["world_steps"]]
+        for _ in range(60):
+            obs, reward, terminated, truncated, info = env.step(int(rng.integers(3)))
+            out += [obs.tobytes(), reward, info["world_steps"], info["features"]]
+            if terminated or truncated:
+                break
+        return out
+    assert trace(4) == trace(4) and trace(4) != trace(5)
+
+
+def test_a_frame_of_the_arena_is_saved_in_docs_images():
+    from pathlib import Path
+
+    from envs._render import write_png
+
+    images = Path(__file__).resolve().parent.parent / "docs" / "images"
+    images.mkdir(parents=True, exist_ok=True)
+    env = gym.make(ARENA, render_mode="rgb_array")
+    obs, _ = env.reset(seed=0)
+    for action in (TURN_RIGHT, TURN_RIGHT, TURN_RIGHT, FORWARD):
+        obs, *_ = env.step(action)
+    frames = {"domestic_robot_arena.png": env.render(),
+              "domestic_robot_arena_observation.png": np.repeat(np.repeat(obs, 4, axis=0), 4,
+                                                                axis=1)}
+    for name, frame in frames.items():
+        write_png(images / name, frame)
+        assert (images / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert frames["domestic_robot_arena.png"].shape == (400, 400, 3)

@@ -45,7 +45,15 @@ def test_outputs_have_the_documented_shape(reference):
             lo, hi = agent[field]["ci95"]
             assert lo <= agent[field]["mean"] <= hi
         rows = list(csv.DictReader((reference / f"{key}.csv").open()))
-        assert len(rows) == 9 and set(rows[0]) == {"run", "seed", "episode", "steps", "reward", "interactions"}
+        assert len(rows) == 9 and list(rows[0]) == [
+            "run", "seed", "episode", "steps", "reward", "interactions", "reuses",
+            "reuse_probability", "greedy_steps", "greedy_reward"]
+        # 3 episodes, greedy evaluation every 10: no greedy episode ran
+        assert all(row["greedy_steps"] == row["greedy_reward"] == "" for row in rows)
+        # every tabular run records its reuse (none for agents that keep no advice)
+        assert all(int(row["reuses"]) >= 0 for row in rows)
+        if key in ("uql", "npe-o"):
+            assert all(row["reuses"] == "0" and row["reuse_probability"] == "" for row in rows)
     assert summary["agents"]["uql"]["interactions"] == 0
     assert summary["agents"]["npe-o"]["interaction_rate"] == 1.0  # optimistic, non-persistent
     for png in ("steps_per_episode.png", "reward_per_episode.png", "interactions.png"):
@@ -281,6 +289,14 @@ def test_greedy_evaluations_and_reuse_are_summarised_and_plotted(tmp_path):
         assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
     report = (tmp_path / "report.md").read_text()
     assert "## Greedy evaluations" in report and "## Reuse of stored advice" in report
+    rows = list(csv.DictReader((tmp_path / "pi-r.csv").open()))
+    run1 = [row for row in rows if row["run"] == "1"]
+    # the greedy episodes after training episodes 5 and 10 sit on rows 4 and 9
+    assert [(row["episode"], row["greedy_steps"]) for row in run1 if row["greedy_steps"]] == [
+        ("4", "151"), ("9", "141")]
+    assert run1[9]["greedy_reward"] == "-141"
+    assert run1[0]["reuse_probability"] == "" and float(run1[1]["reuse_probability"]) == 0.6
+    assert [int(row["reuses"]) for row in run1] == list(np.asarray(records["pi-r"][1].steps) // 4)
 
 
 def test_old_records_without_the_optional_fields_still_summarise(tmp_path):
@@ -399,9 +415,12 @@ def test_plots_draw_95_percent_bands_and_name_the_runs(tmp_path, monkeypatch):
     assert all((lo <= hi).all() and (lo < hi).any() for x, lo, hi in bands)
     figure_captions = [c for c in captions if "steps per episode" in c or "reward per" in c
                        or "interactions" in c]
-    assert len(figure_captions) == 3 and all("4 runs" in c for c in figure_captions)
+    # steps, reward, interactions and interactions against success (mountain car's episodes
+    # end early only at the goal)
+    assert len(figure_captions) == 4 and all("4 runs" in c for c in figure_captions)
     assert all("95% t interval" in c for c in figure_captions)
-    for png in ("steps_per_episode.png", "reward_per_episode.png", "interactions.png"):
+    for png in ("steps_per_episode.png", "reward_per_episode.png", "interactions.png",
+                "success.png"):
         assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
 
 
@@ -414,3 +433,23 @@ def test_runs_of_different_lengths_are_a_clear_error():
                        RunRecord.from_arrays("uql", 1, 1, [1], [-1.0], [0])]}
     with pytest.raises(ConfigError, match="different numbers of episodes"):
         summarise(experiment("mountain-car"), records, runs=2, episodes=2, seed=0)
+
+
+def test_success_rate_is_the_share_of_episodes_that_end_before_the_limit(tmp_path):
+    from rdr_advice.experiments import experiment, summarise
+    from rdr_advice.experiments.records import RunRecord
+
+    # 10 episodes; run 0 succeeds in 2 of them (the last one among them), run 1 in 6
+    steps = {0: [300] * 8 + [120, 250], 1: [300, 300, 299, 10, 300, 300, 80, 90, 100, 110]}
+    records = {"bpa-r": [RunRecord.from_arrays("bpa-r", r, 0, s, [0.0] * 10, [1] * 10)
+                         for r, s in steps.items()]}
+    agent = summarise(experiment("robot"), records, runs=2, episodes=10, seed=0)["agents"]["bpa-r"]
+    assert agent["success_rate"]["mean"] == pytest.approx(0.4)
+    assert agent["final_success_rate"]["mean"] == pytest.approx(1.0)  # the last episode: both
+    assert agent["success_per_episode"][:4] == [0.0, 0.0, 0.5, 0.5]
+    # a t interval over the runs' shares 0.2 and 0.6: 0.4 +- 12.706 * 0.2
+    lo, hi = agent["success_rate"]["ci95"]
+    assert lo == pytest.approx(0.4 - 12.7062 * 0.2, abs=1e-3) and hi == pytest.approx(0.4 + 12.7062 * 0.2, abs=1e-3)
+    car = summarise(experiment("self-driving-car"), {"uql": records["bpa-r"]}, runs=2,
+                    episodes=10, seed=0)["agents"]["uql"]
+    assert "success_rate" not in car  # crashes end the car's episodes early: no success limit

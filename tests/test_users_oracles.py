@@ -1,4 +1,5 @@
-"""The simulated users' oracles: mountain car by value iteration, the car's avoidance advice."""
+"""The simulated users' oracles: mountain car by value iteration, the car's avoidance advice,
+the robot's reflex planner in the [SEN] arena."""
 
 import time
 
@@ -91,3 +92,74 @@ def test_there_is_an_oracle_for_each_tabular_environment_only():
                       SelfDrivingCarOracle)
     with pytest.raises(ConfigError, match="no simulated-user oracle"):
         oracle_for_env("CartPole-v1")
+
+
+# -- the robot's planner in the [SEN] arena --------------------------------------------------
+def test_the_arena_gets_the_reflex_planner_from_its_own_map():
+    import gymnasium as gym
+
+    import envs
+    from rdr_advice.users.robot_oracle import (ReflexPlanner, RobotPlanner, default_planner_config,
+                                               robot_map_of)
+
+    env = gym.make(envs.ARENA_ID)
+    env.reset(seed=0)
+    robot_map = robot_map_of(env)
+    assert robot_map.reflex and robot_map.origin == -0.5 and robot_map.target_square
+    assert robot_map.target == (-0.3, -0.3, 0.08) and len(robot_map.boxes) == 4
+    assert robot_map.step_length == pytest.approx(0.01)
+    assert default_planner_config(robot_map).cell == pytest.approx(1 / 160)
+    start = time.perf_counter()
+    planner = RobotPlanner.from_env(env)
+    assert time.perf_counter() - start < 10.0
+    assert isinstance(planner, ReflexPlanner)
+    assert 100 < planner.steps_to_go(env.unwrapped.pose) < 200
+    room = gym.make("rdr_advice/DomesticRobot-v0")
+    room.reset(seed=0)
+    assert type(RobotPlanner.from_env(room)) is RobotPlanner   # the room keeps its planner
+
+
+def test_the_trainer_drives_the_arena_by_reflex_from_the_start_to_the_target():
+    import gymnasium as gym
+
+    import envs
+    from rdr_advice.users.robot_oracle import RobotOracle
+
+    env = gym.make(envs.ARENA_ID)
+    _, info = env.reset(seed=0)
+    oracle = RobotOracle([env])
+    world = info["world_steps"]
+    for _ in range(300):
+        _, reward, terminated, truncated, info = env.step(int(oracle.actions(States(1))[0]))
+        world += info["world_steps"]
+        assert info["collisions"] == 0
+        if terminated or truncated:
+            break
+    assert terminated and reward >= 999.9 and world < 250
+
+
+def test_the_trainer_reaches_the_arena_target_from_where_random_decisions_left_it():
+    import gymnasium as gym
+
+    import envs
+    from rdr_advice.users.robot_oracle import RobotOracle
+
+    env = gym.make(envs.ARENA_ID, max_world_steps=5000)
+    oracle = RobotOracle([env])
+    rng = np.random.default_rng(1)
+    env.reset(seed=0)
+    for trial in range(12):
+        _, info = env.reset()
+        terminated = False
+        for _ in range(int(rng.integers(1, 30))):
+            _, _, terminated, _, info = env.step(int(rng.integers(3)))
+            if terminated:
+                break
+        if terminated:
+            continue
+        collisions = info["collisions"]
+        for _ in range(400):
+            _, _, terminated, _, info = env.step(int(oracle.actions(States(1))[0]))
+            if terminated:
+                break
+        assert terminated and info["collisions"] == collisions, trial

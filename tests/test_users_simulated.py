@@ -105,3 +105,70 @@ def test_users_need_their_uniforms():
     user = StateUser(Always(1), preset("optimistic"))
     with pytest.raises(ConfigError, match="3 uniforms"):
         user.advise(query([[0.0, 0.0]]), np.zeros((1, 1)))
+
+
+# -- the [SEN] code's trainer: advising covered states too (silence_covered=False) and reporting
+# its true action before the accuracy noise (report_true_action=True); defaults unchanged
+
+
+def covered_query(covered):
+    return query(np.zeros((covered.shape[0], 2)), covered=covered)
+
+
+def uniforms(seed=0):
+    return np.random.default_rng(seed).random((N, 3))
+
+
+def test_the_default_user_stays_silent_on_covered_states_and_reports_no_true_action():
+    user = StateUser(Always(1), UserProfile(1.0, 1.0))
+    covered = np.arange(N) % 2 == 0
+    response = user.advise(covered_query(covered), uniforms())
+    assert np.array_equal(response.given, ~covered)
+    assert response.true_action is None and not user.reports_true_action
+
+
+def test_an_unsilenced_user_advises_covered_states_at_its_availability():
+    user = StateUser(Always(1), UserProfile(1.0, 0.5), silence_covered=False)
+    covered = np.ones(N, dtype=bool)
+    u = uniforms()
+    response = user.advise(covered_query(covered), u)
+    assert np.array_equal(response.given, u[:, 0] < 0.5)
+    assert (response.action[response.given] == 1).all()
+    silenced = StateUser(Always(1), UserProfile(1.0, 0.5)).advise(covered_query(covered), u)
+    assert not silenced.given.any()
+
+
+def test_the_true_action_is_the_oracles_before_the_accuracy_noise():
+    user = StateUser(Always(2), UserProfile(0.3, 1.0), report_true_action=True)
+    u = uniforms(1)
+    response = user.advise(covered_query(np.zeros(N, dtype=bool)), u)
+    assert user.reports_true_action and response.given.all()
+    assert (response.true_action == 2).all()
+    wrong = response.action != 2
+    assert wrong.mean() == pytest.approx(0.7, abs=0.03)      # the executed one is noisy
+    plain = StateUser(Always(2), UserProfile(0.3, 1.0)).advise(covered_query(np.zeros(N, bool)), u)
+    assert np.array_equal(plain.action, response.action)      # the same draws, the same advice
+
+
+def test_for_block_answers_as_advise_with_the_options():
+    user = StateUser(Always(0), UserProfile(0.5, 0.5), silence_covered=False,
+                     report_true_action=True)
+    u = np.random.default_rng(2).random((5, 8, 3))
+    answer = user.for_block(u)
+    q = covered_query(np.ones(8, dtype=bool))
+    for t in range(5):
+        one, block = user.advise(q, u[t]), answer(q, t)
+        for a, b in zip(one, block):
+            if isinstance(a, np.ndarray):
+                assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"silence_covered": 1}, "silence_covered must be True or False"),
+    ({"report_true_action": "yes"}, "report_true_action must be True or False"),
+], ids=["silence-int", "report-str"])
+def test_the_options_are_checked(kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        StateUser(Always(0), UserProfile(1.0, 1.0), **kwargs)
+    with pytest.raises(ConfigError, match="report_true_action applies to informative advice"):
+        StateUser(Always(0), UserProfile(1.0, 1.0), "evaluative", report_true_action=True)

@@ -23,6 +23,11 @@
         "converged_episode": statistics.convergence_episodes of each run's reward,
         -- and --
         "longest_episode": the most steps of any episode of any run,
+        -- only for experiments with a success_steps limit (an episode that ends before it
+           reached the goal) --
+        "success_per_episode": [share of runs whose episode succeeded],
+        "success_rate", "final_success_rate": {"mean", "ci95"} of each run's share of
+            successful episodes, over the whole run and over its final episodes,
         -- only when some agent has greedy evaluations --
         "greedy_at": [episodes trained before each evaluation],
         "greedy_steps", "greedy_reward": [mean over runs per evaluation point],
@@ -31,6 +36,10 @@
         "reuse_probability_per_episode": [mean over the runs with a value; null: none has one]
      }}}
 
+``KEY.csv``: one row per run and episode, ``run,seed,episode,steps,reward,interactions,reuses,
+reuse_probability,greedy_steps,greedy_reward`` (the reuse columns empty for agents that keep no
+advice; the greedy columns filled on the row of the episode after which a greedy episode ran).
+
 Intervals are Student's t intervals over runs (:mod:`rdr_advice.experiments.statistics`);
 with one run an interval is ``[mean, mean]``, and the report labels it "1 run: no interval".
 Everything is computed from the saved run records in run order, with no random draw, so the
@@ -38,7 +47,8 @@ same records give the same bytes, however the runs were scheduled.
 
 The plots draw each agent's mean over runs with its 95% interval as a band and name the number
 of runs in every caption: ``steps_per_episode.png``, ``reward_per_episode.png``,
-``interactions.png``, and, when recorded, ``greedy.png`` (greedy evaluations) and
+``interactions.png``, ``success.png`` (interactions against success rate, for experiments
+with a ``success_steps`` limit) and, when recorded, ``greedy.png`` (greedy evaluations) and
 ``reuse.png`` (reuse of stored advice).
 """
 
@@ -143,7 +153,7 @@ def _nan_mean(matrix: np.ndarray) -> np.ndarray:
 
 
 def _agent_summary(key: str, recs: Sequence[RunRecord], episodes: int, greedy: bool,
-                   reuse: bool) -> dict:
+                   reuse: bool, success_steps: int | None = None) -> dict:
     if not recs:
         raise ConfigError(f"agent {key!r}: no run records to summarise")
     steps = _matrix(key, recs, "steps")
@@ -176,6 +186,11 @@ def _agent_summary(key: str, recs: Sequence[RunRecord], episodes: int, greedy: b
         "converged_episode": mean_interval(convergence_episodes(reward), what=key).to_json(),
         "longest_episode": int(steps.max()),
     }
+    if success_steps is not None:
+        succeeded = (steps < success_steps).astype(np.float64)
+        agent["success_per_episode"] = _round(succeeded.mean(axis=0))
+        agent["success_rate"] = mean_interval(run_means(succeeded), what=key).to_json()
+        agent["final_success_rate"] = mean_interval(final_means(succeeded), what=key).to_json()
     if greedy:
         points, g_steps, g_reward = _greedy(key, recs)
         agent["greedy_at"] = list(points)
@@ -213,9 +228,11 @@ def summarise(exp: Experiment, records: Mapping[str, Sequence[RunRecord]], *, ru
     """
     greedy = _has_any(records, ("greedy_at",))
     reuse = _has_any(records, _REUSE)
-    agents = {key: _agent_summary(key, recs, episodes, greedy, reuse)
+    success_steps = exp.success_steps
+    agents = {key: _agent_summary(key, recs, episodes, greedy, reuse, success_steps)
               for key, recs in records.items()}
-    summary = {"experiment": exp.name, "env": exp.env, "runs": runs, "episodes": episodes,
+    env = setup.get("env", exp.env) if isinstance(setup, Mapping) else exp.env
+    summary = {"experiment": exp.name, "env": env, "runs": runs, "episodes": episodes,
                "seed": seed, "final_episodes": final_window(episodes),
                "config": _config(exp, setup)}
     claims = evaluate_claims({"experiment": exp.name, "agents": agents})
@@ -225,12 +242,26 @@ def summarise(exp: Experiment, records: Mapping[str, Sequence[RunRecord]], *, ru
 
 
 def _csv(recs: Sequence[RunRecord]) -> str:
+    """One row per run and episode: ``run,seed,episode,steps,reward,interactions,reuses,
+    reuse_probability,greedy_steps,greedy_reward``. The last four are empty where the run has
+    no such record; the greedy columns hold the greedy episode played after that episode (the
+    ``greedy_at``-th training episode ends on row ``greedy_at - 1``)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["run", "seed", "episode", "steps", "reward", "interactions"])
+    writer.writerow(["run", "seed", "episode", "steps", "reward", "interactions", "reuses",
+                     "reuse_probability", "greedy_steps", "greedy_reward"])
     for r in recs:
+        all_reuses = getattr(r, "reuses", ())
+        probabilities = getattr(r, "reuse_probability", ())
+        greedy = {at - 1: k for k, at in enumerate(getattr(r, "greedy_at", ()))}
         for e in range(len(r.steps)):
-            writer.writerow([r.run, r.seed, e, r.steps[e], f"{r.reward[e]:.6g}", r.interactions[e]])
+            reuses = all_reuses[e] if e < len(all_reuses) else ""
+            prob = probabilities[e] if e < len(probabilities) else math.nan
+            k = greedy.get(e)
+            writer.writerow([r.run, r.seed, e, r.steps[e], f"{r.reward[e]:.6g}", r.interactions[e],
+                             reuses, "" if math.isnan(prob) else f"{prob:.6g}",
+                             "" if k is None else r.greedy_steps[k],
+                             "" if k is None else f"{r.greedy_reward[k]:.6g}"])
     return buffer.getvalue()
 
 
@@ -339,6 +370,8 @@ def _plots(exp: Experiment, summary: dict, records: Mapping[str, Sequence[RunRec
                      f"runs{smoothed})", fontsize=10)
         written.append(_save(plt, fig, out / f"{metric}_per_episode.png"))
     written.append(_interactions_plot(plt, exp, summary, out, runs))
+    if any("success_rate" in a for a in agents.values()):
+        written.append(_success_plot(plt, exp, summary, out, runs))
     if any(a.get("greedy_at") for a in agents.values()):
         written.append(_greedy_plot(plt, exp, summary, records, out, runs, groups))
     if any("reuse_share_per_episode" in a for a in agents.values()):
@@ -365,6 +398,29 @@ def _interactions_plot(plt, exp: Experiment, summary: dict, out: Path, runs: str
                  "interval, cut at 0)", fontsize=10)
     ax.grid(alpha=0.3, axis="y")
     return _save(plt, fig, out / "interactions.png")
+
+
+def _success_plot(plt, exp: Experiment, summary: dict, out: Path, runs: str) -> Path:
+    agents = {k: a for k, a in summary["agents"].items() if "success_rate" in a}
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for i, (key, a) in enumerate(agents.items()):
+        x, y = a["total_interactions"], a["success_rate"]
+        xerr = [[max(x["mean"] - max(x["ci95"][0], 0.0), 0.0)], [max(x["ci95"][1] - x["mean"], 0.0)]]
+        yerr = [[max(y["mean"] - max(y["ci95"][0], 0.0), 0.0)],
+                [max(min(y["ci95"][1], 1.0) - y["mean"], 0.0)]]
+        ax.errorbar([x["mean"]], [100 * y["mean"]], xerr=xerr,
+                    yerr=[[100 * yerr[0][0]], [100 * yerr[1][0]]], fmt="o", capsize=3,
+                    color=f"C{i % 10}", label=key.upper())
+    ax.set_xscale("symlog")
+    ax.set_xlim(left=0)
+    ax.set_ylim(-2, 102)
+    ax.set_xlabel("trainer interactions per run (mean)")
+    ax.set_ylabel(f"episodes ending before {exp.success_steps} steps (%)")
+    ax.set_title(f"{exp.name}: interactions against success\n(mean over {runs}; bars: 95% t "
+                 "intervals, cut to the metric's range)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return _save(plt, fig, out / "success.png")
 
 
 def _greedy_plot(plt, exp: Experiment, summary: dict, records, out: Path, runs: str,
@@ -613,7 +669,7 @@ def _claims_section(summary: dict) -> list[str]:
 def _report(exp: Experiment, summary: dict) -> str:
     agents = summary["agents"]
     lines = [f"# {exp.name}: our results beside the paper's", "",
-             f"{_scale(summary)}, seed {summary['seed']}, env `{exp.env}`. Interactions are "
+             f"{_scale(summary)}, seed {summary['seed']}, env `{summary['env']}`. Interactions are "
              "means per run; the paper's are per experiment as printed ([NCA]). Every "
              "\"mean [lo, hi]\" is a mean over runs with its 95% t interval.", ""]
     lines += _claims_section(summary)
@@ -661,10 +717,12 @@ def _report(exp: Experiment, summary: dict) -> str:
     if any(a["runs"] < 2 for a in agents.values()):
         lines += ["", "† 1 run: no interval; [mean, mean] stands in its place."]
     lines.append("")
-    lines += _greedy_section(agents) + _reuse_section(agents)
+    lines += _success_section(exp, agents, k) + _greedy_section(agents) + _reuse_section(agents)
     lines += ["## Agent names", "", agent_legend(list(agents), getattr(exp, "variants", None)),
               ""]
     plots = ["steps_per_episode.png", "reward_per_episode.png", "interactions.png"]
+    if any("success_rate" in a for a in agents.values()):
+        plots.append("success.png")
     if any(a.get("greedy_at") for a in agents.values()):
         plots.append("greedy.png")
     if any("reuse_share_per_episode" in a for a in agents.values()):
@@ -672,6 +730,31 @@ def _report(exp: Experiment, summary: dict) -> str:
     lines += ["Plots (mean over runs with a 95% band): " + ", ".join(f"`{p}`" for p in plots)
               + ".", ""]
     return "\n".join(lines)
+
+
+def _success_section(exp: Experiment, agents: dict, final: int) -> list[str]:
+    rows = [(key, a) for key, a in agents.items() if "success_rate" in a]
+    if not rows:
+        return []
+    lines = ["## Interactions against success", "",
+             f"An episode succeeds when it ends before the {exp.success_steps}-step limit (only "
+             "reaching the goal ends it early). Success rate: each run's share of successful "
+             f"episodes, over the whole run and over its last {final}; then the mean over runs "
+             "[95% t interval] (`success.png`).", "",
+             "| agent | interactions / run | success rate, whole run | success rate, final |",
+             "|---|---|---|---|"]
+    for key, a in rows:
+        n = a["runs"]
+        lines.append(f"| {key} | {_ci(a['total_interactions'], n)} | "
+                     f"{_pct_ci(a['success_rate'], n)} | {_pct_ci(a['final_success_rate'], n)} |")
+    return lines + [""]
+
+
+def _pct_ci(value: dict, runs: int) -> str:
+    """A share as a percentage with its interval, cut to [0, 100] (a t interval may leave it)."""
+    lo, hi = (min(max(100 * v, 0.0), 100.0) for v in value["ci95"])
+    mark = "†" if runs < 2 else ""
+    return f"{100 * value['mean']:.1f}% [{lo:.1f}, {hi:.1f}]{mark}"
 
 
 def _greedy_section(agents: dict) -> list[str]:

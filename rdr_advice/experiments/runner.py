@@ -61,7 +61,8 @@ class ExperimentConfig:
     ``setup`` names the experiment's configuration (default: its ``default_setup``,
     ``"paper"``); ``jobs`` processes (or Ray tasks in flight); ``chunk`` runs per unit
     (default: all runs of a key in one batch, split further when there are more jobs than
-    keys).
+    keys; one run per unit for experiments whose learners train runs one at a time,
+    ``Experiment.batched_runs`` false, so the jobs share the runs evenly).
     """
 
     name: str
@@ -115,7 +116,9 @@ def plan_units(exp: Experiment, keys: Sequence[str], runs: int, episodes: int, s
     chosen = exp.setup(setup) if exp.setups else None
     env = chosen.env if chosen is not None else exp.env
     setup_name = chosen.name if chosen is not None else exp.default_setup
-    if chunk is None:
+    if chunk is None and not exp.batched_runs:
+        chunk = 1
+    elif chunk is None:
         splits = max(1, math.ceil(jobs / max(1, len(keys))))
         chunk = max(1, math.ceil(runs / splits))
     units = []

@@ -65,7 +65,11 @@ class Experiment:
     defaults; ``plot_groups`` maps a plot title to the keys drawn in it (``uql``/``dqn`` are
     added as the reference where present). ``setups`` are its named configurations
     (``default_setup`` is run unless ``--config`` names another); ``variants`` define the keys
-    that are other agents with changed parameters (``pi-r@constant``).
+    that are other agents with changed parameters (``pi-r@constant``). ``success_steps``:
+    where only reaching the goal ends an episode early, the world's episode limit; an episode
+    of fewer steps succeeded (``None``: the report gives no success rate). ``batched_runs``:
+    whether its learners train many runs as one batch (the tabular agents) or one run at a
+    time (the DQN), which decides how the runner cuts the runs into units.
     """
 
     name: str
@@ -79,6 +83,8 @@ class Experiment:
     setups: Mapping[str, Setup] = field(default_factory=dict)
     default_setup: str = "paper"
     variants: Mapping[str, Variant] = field(default_factory=dict)
+    success_steps: int | None = None
+    batched_runs: bool = True
 
     def setup(self, name: str | None = None) -> Setup:
         """The set-up called ``name`` (default: ``default_setup``); ``ConfigError`` listing the
@@ -197,7 +203,8 @@ EXPERIMENTS: dict[str, Experiment] = {
             "rule-based users": ("rule-full", "rule-half", "rule-quarter", "rule-middle"),
             "broad-persistent (clusters)": ("bpa-o", "bpa-r", "bpa-p"),
         },
-        note="[NCA] 100 experiments per agent, 500 episodes.", setups=_tabular_setups(_MC)),
+        note="[NCA] 100 experiments per agent, 500 episodes.", setups=_tabular_setups(_MC),
+        success_steps=1000),
     "self-driving-car": Experiment(
         name="self-driving-car", env="rdr_advice/SelfDrivingCar-v0",
         agents=("uql", "state-avoid", "rule-avoid", "bpa-r"), runs=30, episodes=300,
@@ -206,16 +213,17 @@ EXPERIMENTS: dict[str, Experiment] = {
         note="the authors do not print the car's runs and episodes; 30 x 300 is our default.",
         setups=_tabular_setups(_CAR)),
     "robot": Experiment(
-        name="robot", env="rdr_advice/DomesticRobot-v0", agents=("dqn", "npi-r", "bpa-r"),
-        runs=3, episodes=500, reference="dqn",
+        name="robot", env=_ARENA, agents=("dqn", "npi-r", "bpa-r"),
+        runs=5, episodes=500, reference="dqn",
         plot_groups={"DQN with advice": ("npi-r", "bpa-r")},
-        note="[SEN] code: 500 episodes of at most 300 steps; runs are not printed (3 is ours).",
-        setups=_ROBOT_SETUPS),
+        note="[SEN] code: 500 episodes of at most 300 steps; runs are not printed (5 is ours).",
+        setups=_ROBOT_SETUPS, success_steps=300, batched_runs=False),
     "robot-k": Experiment(
         name="robot-k", env=_ARENA, agents=tuple(_ROBOT_K_VARIANTS), runs=3, episodes=500,
         reference="bpa-r@k2", plot_groups={"k-means k": tuple(_ROBOT_K_VARIANTS)},
         note="the bpa-r agent with k-means k = 2 ([SEN]), 8 and 32: interactions against "
-             "success.", setups=_ROBOT_SETUPS, variants=_ROBOT_K_VARIANTS),
+             "success.", setups=_ROBOT_SETUPS, variants=_ROBOT_K_VARIANTS, success_steps=300,
+        batched_runs=False),
     "ppr-study": Experiment(
         name="ppr-study", env=_MC, agents=("uql", "pi-r-noppr", *_STUDY_VARIANTS), runs=20,
         episodes=500, reference="uql",
@@ -223,7 +231,8 @@ EXPERIMENTS: dict[str, Experiment] = {
                                         "pi-r-noppr") for name in PPR_STUDY_SCHEDULES},
         note="mountain car, the PPR schedules of [NCA]'s text and the [SEN] code side by side "
              "(20 runs x 500 episodes by default).",
-        setups={"paper": _tabular_setups(_MC)["paper"]}, variants=_STUDY_VARIANTS),
+        setups={"paper": _tabular_setups(_MC)["paper"]}, variants=_STUDY_VARIANTS,
+        success_steps=1000),
 }
 
 

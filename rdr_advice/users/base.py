@@ -86,12 +86,17 @@ class Response(NamedTuple):
     ``action``: ``(n,)`` int, the advised action (informative; ``-1`` where not given).
     ``evaluation``: ``(n,)`` float, the evaluation (evaluative; ``0.0`` where not given).
     ``rules``: run index -> the rule handed over with that run's advice (rule-based advice).
+    ``true_action``: ``(n,)`` int or ``None``: for a user that reports it
+    (:attr:`User.reports_true_action`), the action its oracle meant where it advised, before
+    the accuracy noise made ``action`` a wrong one (``-1`` where not given); an agent that keeps
+    the trainer's true action ([SEN] code) stores this one.
     """
 
     given: np.ndarray
     action: np.ndarray
     evaluation: np.ndarray
     rules: Mapping[int, HandedRule] = _NO_RULES
+    true_action: np.ndarray | None = None
 
     @classmethod
     def silent(cls, n: int) -> "Response":
@@ -115,12 +120,14 @@ class User(ABC):
 
     ``advice_type`` is ``"informative"`` or ``"evaluative"``; ``uniforms_per_step`` the number
     of uniforms :meth:`advise` needs per run and step; ``gives_rules`` whether its advice can come
-    with rules (an agent whose advice model cannot keep rules refuses such a user).
+    with rules (an agent whose advice model cannot keep rules refuses such a user);
+    ``reports_true_action`` whether its responses carry ``true_action``.
     """
 
     advice_type: str = INFORMATIVE
     uniforms_per_step: int = 0
     gives_rules: bool = False
+    reports_true_action: bool = False
 
     @abstractmethod
     def advise(self, query: Query, u: np.ndarray | None = None) -> Response:

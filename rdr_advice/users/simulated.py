@@ -6,10 +6,14 @@ A :class:`StateUser` advises one state at a time. At each step, for each run ind
 2. it stays silent where the agent's advice model already covers the state (informative) or the
    state-action pair (evaluative) -- ``query.covered``, always false for non-persistent agents
    -- and where its oracle knows nothing (the knowledge limits, action ``-1``);
+   ``silence_covered=False`` advises covered states too (the [SEN] code's trainer, who advises
+   at every decision it is available for);
 3. otherwise it advises: with probability ``profile.accuracy`` (``u[:, 1]``) the oracle's
    advice, else, for informative advice, an action drawn uniformly among the *other* actions
    (``u[:, 2]``), and for evaluative advice the wrong sign. Evaluative advice judges the action
    the agent took: ``+1`` where it is the oracle's action, ``-1`` elsewhere.
+   ``report_true_action=True`` adds the oracle's own action (before the accuracy noise) to
+   informative responses as ``Response.true_action``.
 
 An :class:`Oracle` is anything that names the advised action for a batch of states;
 :class:`KnowledgeOracle` is the knowledge of a rule base limited to where it concludes (the
@@ -81,20 +85,33 @@ class KnowledgeOracle(Oracle):
 
 
 class StateUser(User):
-    """A simulated user that advises single states (see the module docstring)."""
+    """A simulated user that advises single states (see the module docstring).
+
+    ``silence_covered`` (default ``True``): stay silent where ``query.covered``;
+    ``report_true_action`` (default ``False``, informative only): responses carry the oracle's
+    action as ``true_action``. The defaults are the first wave's users, unchanged.
+    """
 
     uniforms_per_step = 3
 
-    def __init__(self, oracle: Oracle, profile: UserProfile, advice_type: str = INFORMATIVE
-                 ) -> None:
+    def __init__(self, oracle: Oracle, profile: UserProfile, advice_type: str = INFORMATIVE, *,
+                 silence_covered: bool = True, report_true_action: bool = False) -> None:
         if not isinstance(profile, UserProfile):
             raise ConfigError(f"a StateUser needs a UserProfile, got {type(profile).__name__}")
+        for name, value in (("silence_covered", silence_covered),
+                            ("report_true_action", report_true_action)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise ConfigError(f"{name} must be True or False, got {value!r}")
+        self.silence_covered = bool(silence_covered)
         self.oracle = oracle
         self.profile = profile
         self.advice_type = check_advice_type(advice_type)
         self.n_actions = int(oracle.n_actions)
         if self.advice_type == INFORMATIVE and self.n_actions < 2 and profile.accuracy < 1:
             raise ConfigError("an inaccurate informative user needs at least two actions")
+        if report_true_action and self.advice_type != INFORMATIVE:
+            raise ConfigError("report_true_action applies to informative advice (an action)")
+        self.reports_true_action = bool(report_true_action)
 
     def advise(self, query: Query, u: np.ndarray | None = None) -> Response:
         if u is None or u.ndim != 2 or u.shape[1] < self.uniforms_per_step:
@@ -132,9 +149,13 @@ class StateUser(User):
         return available, correct, (u[..., 2] * (self.n_actions - 1)).astype(np.int64)
 
     def _answer(self, query: Query, available, first, second) -> Response:
-        covered = query.covered
-        # asked: available and not covered (for bools, a > b is a and not b)
-        asked = ~covered if available is None else np.greater(available, covered)
+        if not self.silence_covered:  # asked wherever available
+            n = query.states.n
+            asked = np.ones(n, dtype=bool) if available is None else np.asarray(available)
+        else:
+            covered = query.covered
+            # asked: available and not covered (for bools, a > b is a and not b)
+            asked = ~covered if available is None else np.greater(available, covered)
         if not count_true(asked):
             return Response.silent(query.states.n)
         oracle = self.oracle.actions(query.states)
@@ -148,4 +169,7 @@ class StateUser(User):
             advised = oracle
         else:  # the other action skips the oracle's: uniform over the others
             advised = np.where(first, oracle, second + (second >= oracle))
+        if self.reports_true_action:
+            return Response(given, np.where(given, advised, silent.action), silent.evaluation,
+                            true_action=np.where(given, oracle, silent.action))
         return Response(given, np.where(given, advised, silent.action), silent.evaluation)
