@@ -55,14 +55,24 @@ def run_unit(unit: Unit, progress: Callable[[int], None] | None = None) -> list[
 
 def _robot_unit(unit: Unit, base: str, ppr: PPRConfig, learner: dict, greedy_every,
                 progress) -> list[RunRecord]:
-    from dataclasses import replace
+    """The robot's runs, one after the other: ``learner["robot"]`` names the set-up of
+    :data:`agents.dqn.ROBOT_SETUPS`; ``"n_clusters"`` replaces k-means' k and any other key a
+    :class:`~agents.dqn.RobotConfig` field of the same name (``"silence_covered"``)."""
+    from dataclasses import fields, replace
 
-    from .dqn import ROBOT_SETUPS, run_robot
+    from rdr_advice.errors import ConfigError
+
+    from .dqn import ROBOT_SETUPS, RobotConfig, run_robot
 
     config = replace(ROBOT_SETUPS[learner.pop("robot")], ppr=ppr)
     if "n_clusters" in learner:
-        config = replace(config, clusters=replace(config.clusters,
-                                                  n_clusters=learner.pop("n_clusters")))
+        config = config.with_k(learner.pop("n_clusters"))
+    known = {f.name for f in fields(RobotConfig)}
+    unknown = sorted(set(learner) - known)
+    if unknown:
+        raise ConfigError(f"unknown robot learner options {', '.join(unknown)} (RobotConfig "
+                          f"fields: {', '.join(sorted(known))})")
+    config = replace(config, **learner)
     records = []
     for run in unit.runs:
         result = run_robot(base, seed=unit.seed, run=run, episodes=unit.episodes, config=config,

@@ -70,11 +70,13 @@ def loads(text: str, *, env: str | None = None, schema: FeatureSchema | None = N
 
 def load(path: str | os.PathLike, *, env: str | None = None,
          schema: FeatureSchema | None = None) -> KnowledgeBase:
-    """Read and parse the rule file at ``path`` (see :func:`loads`)."""
+    """Read and parse the rule file at ``path`` (see :func:`loads`).
+
+    At most :data:`~rdr_advice.limits.MAX_TEXT_CHARS` bytes are read; a longer file, or one
+    that is not UTF-8, is a :class:`RuleError` at the first byte past the limit or the first
+    byte that does not decode. A file that cannot be opened raises :class:`OSError`.
+    """
+    from .store import read_text
+
     name = os.fspath(path)
-    try:
-        with open(name, encoding="utf-8") as handle:
-            text = handle.read()
-    except UnicodeDecodeError as err:
-        raise RuleError(f"file is not UTF-8 text ({err.reason})", path=name, line=1, column=1) from None
-    return parse(text, path=name, env=env, schema=schema)
+    return parse(read_text(name), path=name, env=env, schema=schema)

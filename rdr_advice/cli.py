@@ -2,14 +2,18 @@
 
 Thin: it parses arguments and calls the library. Bad input of any kind (a rule file with errors,
 an unknown option value, a missing file) is reported on stderr as
-``PATH:LINE:COL: error: MESSAGE`` with the source line and a caret where known, and the exit
-status is 2; no Python traceback is shown.
+``PATH:LINE:COL: error: MESSAGE`` with the source line and a caret where known (``PATH: error:
+MESSAGE`` where there is no position, as for a missing file), and the exit status is 2; no Python
+traceback is shown. Output into a closed pipe (``rdr-advice coverage FILE | head -3``) ends the
+command quietly with status 141 (128 + SIGPIPE), as other command-line tools do.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -65,17 +69,50 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.handler(args) or 0)
+        status = int(args.handler(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return status
+    except BrokenPipeError:
+        return _pipe_closed()
     except RdrAdviceError as err:
         report_error(err)
         return 2
     except OSError as err:
-        name = getattr(err, "filename", None) or ""
-        print(f"{name}:0:0: error: {err.strerror or err}", file=sys.stderr)
+        name = getattr(err, "filename", None)
+        print(f"{name or 'rdr-advice'}: error: {_os_message(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("rdr-advice: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:  # a last resort: the limits of rdr_advice.limits should prevent it
+        print("rdr-advice: error: out of memory; the input is too large to process",
+              file=sys.stderr)
+        return 2
+
+
+_OS_MESSAGES = {errno.ENOENT: "no such file", errno.EISDIR: "is a directory, not a file",
+                errno.EACCES: "permission denied", errno.ENOTDIR: "a folder on the path is a file"}
+
+
+def _os_message(err: OSError) -> str:
+    """A short lower-case message for an :class:`OSError` (``no such file``)."""
+    known = _OS_MESSAGES.get(err.errno)
+    if known:
+        return known
+    text = err.strerror or str(err)
+    return text[:1].lower() + text[1:]
+
+
+def _pipe_closed() -> int:
+    """The reader of stdout went away: send what is left to the null device, so nothing more
+    is printed at exit, and end with 128 + SIGPIPE."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # stdout is not a file (e.g. under a test)
+        pass
+    return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -186,7 +186,7 @@ class BoolFeature(Condition):
     name: str
 
     def holds(self, case):
-        return bool(case[self.name])
+        return _case_value(case, self.name, True)
 
     def compile(self):
         name = self.name
@@ -235,7 +235,8 @@ class Comparison(Condition):
         return iter(self.links())
 
     def holds(self, case):
-        return all(OPS[lit.op](case[lit.feature], lit.value) for lit in self.links())
+        return all(OPS[lit.op](_case_value(case, lit.feature, lit.value), lit.value)
+                   for lit in self.links())
 
     def compile(self):
         links = self.links()
@@ -263,6 +264,15 @@ class Comparison(Condition):
 def _expected_class(value) -> type:
     """The Python class a case value must have for the fast path of a compiled literal."""
     return bool if isinstance(value, bool) else type(value)
+
+
+def _case_value(case: Mapping, name: str, constant):
+    """``case[name]`` as the compiled views compare it with ``constant``: numpy scalars become
+    Python numbers (``np.float32(0.1)`` is compared as the float64 it is, not rounded to 0.1
+    in float32), and a value of the wrong type raises as in :func:`coerce_case_value`."""
+    value = case[name]
+    expected = _expected_class(constant)
+    return value if type(value) is expected else coerce_case_value(name, value, expected)
 
 
 def coerce_case_value(name: str, value, expected: type):
@@ -404,7 +414,7 @@ class Membership(Condition):
     codes: Mapping = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     def holds(self, case):
-        return case[self.name] in self.values
+        return _case_value(case, self.name, self.values[0]) in self.values
 
     def compile(self):
         name, values = self.name, frozenset(self.values)

@@ -5,7 +5,9 @@ builtin, so ``except ValueError`` keeps working for callers that do not know thi
 
 Positioned errors (:class:`RuleError` and its subclasses) carry ``path``, ``line`` and ``column``
 (1-based; ``0`` when unknown) and print as ``PATH:LINE:COL: error: MESSAGE``, the format of
-compilers, so editors can jump to the place.
+compilers, so editors can jump to the place. What is unknown is left out rather than faked:
+``PATH: error: MESSAGE`` without a position (a missing file), ``error: MESSAGE`` for an error
+that no text caused (a bad argument to :meth:`KnowledgeBase.refine`).
 """
 
 from __future__ import annotations
@@ -35,9 +37,11 @@ class ConfigError(RdrAdviceError, ValueError):
 class RuleError(RdrAdviceError, ValueError):
     """An error in a rule file, a rule, a condition or a case.
 
-    ``str(err)`` is ``PATH:LINE:COL: error: MESSAGE``. ``path`` defaults to ``<string>`` for
-    text that came from no file. ``source_line`` holds the offending line of the source text
-    when it is known, so a front end can draw a caret under ``column``.
+    ``str(err)`` is ``PATH:LINE:COL: error: MESSAGE``, ``PATH: error: MESSAGE`` when the position
+    is unknown (``line`` 0) and ``error: MESSAGE`` when ``path`` is ``None`` too (the error came
+    from no text; the parser names text from no file ``<string>``). ``source_line`` holds the
+    offending line of the source text when it is known, so a front end can draw a caret under
+    ``column``.
     """
 
     def __init__(
@@ -52,31 +56,53 @@ class RuleError(RdrAdviceError, ValueError):
     ) -> None:
         super().__init__(message)
         self.message = message
-        self.path = path or "<string>"
+        self.path = path or None
         self.line = int(line)
         self.column = int(column)
         self.source_line = source_line
         self.suggestion = suggestion
 
     def __str__(self) -> str:
-        return f"{self.path}:{self.line}:{self.column}: error: {self.message}"
+        return f"{self.location()}error: {self.message}"
+
+    def location(self) -> str:
+        """``PATH:LINE:COL: `` with what is known of it (``""`` when nothing is)."""
+        where = self.path or ""
+        if self.line > 0:
+            where = f"{where or '<string>'}:{self.line}:{self.column}"
+        return f"{where}: " if where else ""
 
     def with_location(self, *, path: str | None = None, text: str | None = None) -> "RuleError":
         """Return this error with ``path`` set and ``source_line`` filled in from ``text``."""
         if path is not None:
             self.path = path
         if text is not None and self.line > 0:
-            lines = text.splitlines()
+            lines = text.split("\n")
             if self.line <= len(lines):
                 self.source_line = lines[self.line - 1]
         return self
 
     def caret(self) -> str:
-        """The source line and a caret under the column (empty when the line is unknown)."""
+        """The source line and a caret under the column (empty when the line is unknown).
+
+        A line longer than ``CARET_WIDTH`` characters is cut to a window around the column,
+        with ``...`` where it was cut.
+        """
         if self.source_line is None or self.column <= 0:
             return ""
-        prefix = "".join(ch if ch == "\t" else " " for ch in self.source_line[: self.column - 1])
-        return f"{self.source_line}\n{prefix}^"
+        line, column = self.source_line, self.column
+        if len(line) > CARET_WIDTH:
+            start = max(0, min(column - 1 - CARET_WIDTH // 2, len(line) - CARET_WIDTH))
+            head = "..." if start > 0 else ""
+            tail = "..." if start + CARET_WIDTH < len(line) else ""
+            line = head + line[start:start + CARET_WIDTH] + tail
+            column = column - start + len(head)
+        prefix = "".join(ch if ch == "\t" else " " for ch in line[: column - 1])
+        return f"{line}\n{prefix}^"
+
+
+#: the most characters of a source line that :meth:`RuleError.caret` shows
+CARET_WIDTH = 120
 
 
 class RuleSyntaxError(RuleError):

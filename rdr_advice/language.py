@@ -31,7 +31,17 @@ from .conditions import (
     Or,
     format_value,
 )
-from .errors import RuleError, RuleSyntaxError, did_you_mean
+from .errors import ConfigError, RuleError, RuleSyntaxError, did_you_mean
+from .limits import (
+    MAX_EXCEPT_DEPTH,
+    MAX_NESTING,
+    check_condition,
+    check_string,
+    check_text,
+    check_token,
+    finite_number,
+    parse_number,
+)
 from .schema import Feature, FeatureSchema
 
 __all__ = [
@@ -41,6 +51,7 @@ __all__ = [
     "parse_condition",
     "format_kb",
     "format_case",
+    "check_writable",
     "RESERVED_WORDS",
     "is_identifier",
 ]
@@ -95,18 +106,65 @@ class RuleWarning:
         return f"RuleWarning({str(self)!r})"
 
 
-@lru_cache(maxsize=1)
-def _parser() -> lark.Lark:
+#: terminals whose tokens the lexer checks, and how messages name them. NAME stays last: lark
+#: (1.3) chains a user callback after its keyword check with a condition that reads its loop
+#: variable late, so only the last terminal of this dict that has keywords gets its callback.
+_TOKEN_KINDS = {"STRING": "a quoted string", "SIGNED_NUMBER": "a number", "COMMENT": "a comment",
+                "NAME": "a name"}
+
+
+def _checked_token(token: Token) -> Token:
+    """Lexer callback: the limits of :mod:`rdr_advice.limits` on one token, as it is read."""
+    check_token(_TOKEN_KINDS[token.type], str(token), token.line, token.column)
+    if token.type == "SIGNED_NUMBER":
+        parse_number(str(token), line=token.line, column=token.column)
+    return token
+
+
+def _lark(start: str) -> lark.Lark:
     grammar = resources.files("grammars").joinpath("advice.lark").read_text(encoding="utf-8")
     return lark.Lark(grammar, parser="lalr", lexer="basic", propagate_positions=True,
-                     maybe_placeholders=False)
+                     start=start, maybe_placeholders=False,
+                     lexer_callbacks={name: _checked_token for name in _TOKEN_KINDS})
+
+
+@lru_cache(maxsize=1)
+def _parser() -> lark.Lark:
+    return _lark("start")
 
 
 @lru_cache(maxsize=1)
 def _condition_parser() -> lark.Lark:
-    grammar = resources.files("grammars").joinpath("advice.lark").read_text(encoding="utf-8")
-    return lark.Lark(grammar, parser="lalr", lexer="basic", propagate_positions=True, start="condition",
-                     maybe_placeholders=False)
+    return _lark("condition")
+
+
+_NESTING_NODES = frozenset({"or_expr", "and_expr", "negation"})
+#: nodes with nothing nested below them: the walk of _check_nesting skips their children
+_FLAT_NODES = frozenset({"comparison", "membership", "case", "meta", "conclusion", "features",
+                         "actions", "kb_name", "env_decl", "default_decl"})
+
+
+def _check_nesting(tree: Tree) -> None:
+    """Refuse conditions nested deeper than ``MAX_NESTING`` and ``except`` blocks deeper than
+    ``MAX_EXCEPT_DEPTH``, at the first node too deep (an explicit stack: no recursion)."""
+    stack = [(tree, 0, 0)]
+    while stack:
+        node, nesting, rules = stack.pop()
+        if node.data in _NESTING_NODES:
+            nesting += 1
+            if nesting > MAX_NESTING:
+                line, column = _position(node)
+                raise RuleSyntaxError(f"the condition is nested more than {MAX_NESTING} levels "
+                                      "deep (not / and / or); flatten it", line=line, column=column)
+        elif node.data == "rule":
+            rules += 1
+            if rules > MAX_EXCEPT_DEPTH:
+                line, column = _position(node)
+                raise RuleSyntaxError(f"rules are nested more than {MAX_EXCEPT_DEPTH} 'except' "
+                                      "levels deep", line=line, column=column)
+        if node.data not in _FLAT_NODES:
+            stack.extend((child, nesting, rules) for child in node.children
+                         if isinstance(child, Tree))
 
 
 _TOKEN_NAMES = {
@@ -155,7 +213,7 @@ def _syntax_error(exc: lark.exceptions.UnexpectedInput, text: str) -> RuleSyntax
 def _comments(text: str) -> dict[int, tuple[str, bool]]:
     """Line number -> (comment text without '#', whether it stands alone on its line)."""
     found = {}
-    for number, line in enumerate(text.splitlines(), start=1):
+    for number, line in enumerate(text.split("\n"), start=1):
         in_string = escaped = False
         for col, ch in enumerate(line):
             if in_string:
@@ -179,7 +237,7 @@ def _attach_comments(text: str, top_rules, first_decl_line: int | None, kb) -> N
     comments = _comments(text)
     if not comments:
         return
-    lines = text.splitlines()
+    lines = text.split("\n")
 
     def blank_or_comment(number: int) -> bool:
         return not lines[number - 1].strip() or (number in comments and comments[number][1])
@@ -210,10 +268,7 @@ def _escape(text: str) -> str:
 
 
 def _number(token: Token) -> float | int:
-    text = str(token)
-    if re.fullmatch(r"[+-]?\d+", text):
-        return int(text)
-    return float(text)
+    return parse_number(str(token), line=token.line or 0, column=token.column or 0)
 
 
 class _Builder:
@@ -280,8 +335,8 @@ class _Builder:
                 self.error(f"feature {name!r}: range must be finite", type_tree)
                 return None
             return Feature(name, "float", low=float(low), high=float(high), step=step)
-        except RuleError as err:  # pragma: no cover - Feature raises ConfigError, kept for safety
-            self.error(err.message, tree)
+        except ConfigError as err:  # e.g. a step that gives too many grid values
+            self.error(str(err), type_tree)
             return None
 
     # -- conditions ------------------------------------------------------------------
@@ -429,6 +484,11 @@ class _Builder:
         if value < feat.low or value > feat.high:
             self.warn(f"{format_value(float(value))} is outside the range [{format_value(feat.low)}, "
                       f"{format_value(feat.high)}] of feature {feat.name!r}", where)
+        elif op in ("==", "!=") and feat.is_discrete:
+            off_grid = feat.off_grid(value)
+            if off_grid:
+                self.warn(f"{format_value(value)} is not a value of feature {feat.name!r} "
+                          f"({off_grid}); {feat.name} never equals it", where)
         return True
 
     def _membership(self, tree: Tree) -> Condition | None:
@@ -447,6 +507,11 @@ class _Builder:
             if feat.kind in ("float", "int") and not feat.is_discrete:
                 self.error(f"'in {{...}}' needs a discrete feature; {feat.name!r} is a continuous "
                            "float (give it a step, or use a range such as 0 < x < 1)", name_tok)
+                return None
+            if feat.kind == "int" and not isinstance(term[1], bool) \
+                    and not float(term[1]).is_integer():
+                self.error(f"feature {feat.name!r} is an int; {format_value(term[1])} is not a "
+                           "whole number (write the integers it may take)", vt.children[0])
                 return None
             if not self._check_value(feat, term, "=="):
                 return None
@@ -520,15 +585,7 @@ def parse(text: str, *, path: str | None = None, env: str | None = None,
     from .rdr import KnowledgeBase, Rule  # the tree module depends on conditions only
 
     path = path or "<string>"
-    if not isinstance(text, str):
-        raise RuleError(f"rule text must be a str, got {type(text).__name__}", path=path)
-    try:
-        tree = _parser().parse(text)
-    except lark.exceptions.UnexpectedInput as exc:
-        raise _syntax_error(exc, text).with_location(path=path, text=text) from None
-    except RecursionError:
-        raise RuleSyntaxError("conditions are nested too deeply", path=path, line=1,
-                              column=1).with_location(text=text) from None
+    tree = _parse_tree(_parser(), text, path, what="rule text")
 
     decls = [c for c in tree.children if c.data != "rule"]
     rule_trees = [c for c in tree.children if c.data == "rule"]
@@ -717,20 +774,33 @@ def _raise(builder: _Builder, text: str):
     raise RuleErrors(errors)
 
 
+def _parse_tree(parser: lark.Lark, text, path: str, *, what: str) -> Tree:
+    """``text`` parsed by ``parser`` and checked against the limits of :mod:`rdr_advice.limits`;
+    every refusal is a :class:`RuleError` with ``path`` and the position."""
+    if not isinstance(text, str):
+        raise RuleError(f"{what} must be a str, got {type(text).__name__}", path=path)
+    try:
+        check_text(text)
+        tree = parser.parse(text)
+        if isinstance(tree, Tree):
+            _check_nesting(tree)
+    except lark.exceptions.UnexpectedInput as exc:
+        raise _syntax_error(exc, text).with_location(path=path, text=text) from None
+    except RuleError as err:  # a limit, raised by the lexer's callbacks or the checks above
+        raise err.with_location(path=path, text=text) from None
+    except RecursionError:  # pragma: no cover - the nesting limits keep the parser shallow
+        raise RuleSyntaxError("the text is nested too deeply", path=path, line=1,
+                              column=1).with_location(text=text) from None
+    return tree
+
+
 def parse_condition(text: str, schema: FeatureSchema, *, path: str | None = None) -> Condition:
     """Parse one condition (``velocity > 0 and not blocked``) against ``schema``.
 
     Raises :class:`RuleSyntaxError` or :class:`RuleError` with the column inside ``text``.
     """
     path = path or "<condition>"
-    if not isinstance(text, str):
-        raise RuleError(f"a condition must be a str, got {type(text).__name__}", path=path)
-    try:
-        tree = _condition_parser().parse(text)
-    except lark.exceptions.UnexpectedInput as exc:
-        raise _syntax_error(exc, text).with_location(path=path, text=text) from None
-    except RecursionError:
-        raise RuleSyntaxError("condition is nested too deeply", path=path, line=1, column=1) from None
+    tree = _parse_tree(_condition_parser(), text, path, what="a condition")
     builder = _Builder(path, schema)
     cond = builder.condition(tree)
     if builder.errors:
@@ -743,8 +813,47 @@ def format_case(case: Mapping) -> str:
     return "{ " + ", ".join(f"{k}: {format_value(v)}" for k, v in case.items()) + " }"
 
 
+def check_writable(kb) -> None:
+    """Raise :class:`RuleError` (naming the rule) when the text of ``kb`` would not load back to
+    it: a condition or meta number that is NaN or infinite, a condition nested deeper than
+    ``MAX_NESTING``, rules nested deeper than ``MAX_EXCEPT_DEPTH``, or a string or comment that a
+    rule file cannot hold. Knowledge bases that were loaded always pass; this guards the ones
+    changed or built in code. Walks the tree without recursion."""
+    for what, value in (("the knowledge base's name", kb.name), ("the env id", kb.env)):
+        if value is not None:
+            check_string(value, what)
+    for comment in kb.comments:
+        _check_comment(comment, "a comment above the declarations")
+    stack = [(rule, 1) for rule in kb.top_rules]
+    while stack:
+        rule, level = stack.pop()
+        where = f"rule {rule.name!r}"
+        if level > MAX_EXCEPT_DEPTH:
+            raise RuleError(f"{where} is nested more than {MAX_EXCEPT_DEPTH} 'except' levels deep")
+        check_condition(rule.condition, f"the condition of {where}")
+        for key, value in rule.meta.items():
+            if isinstance(value, str):
+                check_string(value, f"meta {key!r} of {where}")
+            else:
+                finite_number(value, f"meta {key!r} of {where}")
+        for comment in rule.comments:
+            _check_comment(comment, f"a comment of {where}")
+        stack.extend((child, level + 1) for child in rule.children)
+
+
+def _check_comment(comment: str, what: str) -> None:
+    if "\n" in comment:
+        raise RuleError(f"{what} holds a line break; a comment is one line")
+    check_string(comment, what)
+
+
 def format_kb(kb) -> str:
-    """The canonical text of a knowledge base (what ``rdr-advice fmt`` prints)."""
+    """The canonical text of a knowledge base (what ``rdr-advice fmt`` prints).
+
+    The text loads back to an equal knowledge base; one that could not (see
+    :func:`check_writable`) is refused with :class:`RuleError` instead of written.
+    """
+    check_writable(kb)
     out: list[str] = [f"#{c}" for c in kb.comments]
     if kb.name is not None:
         out.append(f"knowledge_base {_escape(kb.name)}")

@@ -39,6 +39,7 @@ from .conditions import (
 )
 from .errors import Conflict, CornerstoneConflict, RuleError
 from .inference import compile_chain
+from .limits import MAX_EXCEPT_DEPTH, check_condition, check_string, finite_number
 from .schema import FeatureSchema
 
 #: single-case classifications by the loop after a change, before the tree is compiled into a
@@ -460,6 +461,7 @@ class KnowledgeBase:
     # -- knowledge acquisition -------------------------------------------------------
     def _as_condition(self, condition) -> Condition:
         if isinstance(condition, Condition):
+            check_condition(condition)  # before features(), which recurses
             unknown = [f for f in condition.features() if f not in self.schema]
             if unknown:
                 self.schema.feature(unknown[0])
@@ -509,7 +511,14 @@ class KnowledgeBase:
                                 "word (e.g. by, at, episode, interaction)")
             if isinstance(value, bool) or not isinstance(value, (str, int, float)):
                 raise RuleError(f"meta value of {key!r} must be a string or a number, got {value!r}")
-        parent, _ = self._concluding(case)
+            if isinstance(value, str):
+                check_string(value, f"meta value of {key!r}")
+            else:
+                finite_number(value, f"meta value of {key!r}")
+        parent, fired = self._concluding(case)
+        if len(fired) >= MAX_EXCEPT_DEPTH:
+            raise RuleError(f"the new rule would be an exception {len(fired) + 1} levels deep, "
+                            f"more than the limit of {MAX_EXCEPT_DEPTH}")
         current = parent.action if parent is not None else self.default
         if current == action:
             by = f"rule {parent.name!r}" if parent is not None else "the root (default)"

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ConfigError, RuleError, did_you_mean
+from .limits import MAX_GRID_VALUES
 
 __all__ = ["Feature", "FeatureSchema", "FEATURE_KINDS"]
 
@@ -58,8 +59,16 @@ class Feature:
             if not (math.isfinite(self.low) and math.isfinite(self.high)) or self.low > self.high:
                 raise ConfigError(f"feature {self.name!r}: range [{self.low}, {self.high}] is "
                                   "empty or not finite")
-            if self.step is not None and not self.step > 0:
-                raise ConfigError(f"feature {self.name!r}: step must be positive, got {self.step}")
+            if self.step is not None and not (self.step > 0 and math.isfinite(self.step)):
+                raise ConfigError(f"feature {self.name!r}: step must be positive and finite, got "
+                                  f"{self.step}")
+            if self.is_discrete:
+                span = (self.high - self.low) / (self.step or 1.0)
+                if span >= MAX_GRID_VALUES:
+                    raise ConfigError(
+                        f"feature {self.name!r}: {self.describe()} takes about {span + 1:.3g} "
+                        f"values, more than the limit of 2**53 ({MAX_GRID_VALUES:,}); use a "
+                        "larger step, a narrower range, or a continuous float")
         if self.kind == "enum":
             if not self.values:
                 raise ConfigError(f"feature {self.name!r}: an enum needs at least one value")
@@ -97,6 +106,18 @@ class Feature:
         return text
 
     # -- values -------------------------------------------------------------------------
+    def off_grid(self, number) -> str:
+        """Why the number ``number`` is not a value of an int or stepped float (ignoring its
+        range), e.g. ``"not a whole number"``; ``""`` when it is one, or the feature has no
+        grid."""
+        if self.kind == "int":
+            return "" if float(number).is_integer() else "not a whole number"
+        if self.kind == "float" and self.step is not None:
+            k = (float(number) - self.low) / self.step
+            if abs(k - round(k)) > 1e-6:
+                return f"its values are {_num(self.low)} + k * {_num(self.step)}"
+        return ""
+
     def check_value(self, value, *, strict_range: bool = True):
         """Return ``value`` normalised (bool, float, int or enum name) or raise ``RuleError``.
 
@@ -118,7 +139,10 @@ class Feature:
             raise RuleError(f"feature {self.name!r} is an enum, got {value!r}")
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
             raise RuleError(f"feature {self.name!r} is {_article(self.kind)} {self.kind}, got {value!r}")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an int beyond a float's range
+            number = math.inf
         if not math.isfinite(number):
             raise RuleError(f"feature {self.name!r}: value {value!r} is not finite")
         if self.kind == "int":
@@ -129,8 +153,7 @@ class Feature:
                 raise RuleError(f"value {_num(number)} of feature {self.name!r} is outside its "
                                 f"range [{_num(self.low)}, {_num(self.high)}]")
             if self.step is not None:
-                k = (number - self.low) / self.step
-                if abs(k - round(k)) > 1e-6:
+                if self.off_grid(number):
                     raise RuleError(f"value {_num(number)} of feature {self.name!r} is not on its "
                                     f"step grid ({_num(self.low)} + k * {_num(self.step)})")
         return int(number) if self.kind == "int" else number
@@ -222,6 +245,10 @@ class FeatureSchema:
                        ) -> tuple[dict[str, np.ndarray], int]:
         """Turn ``columns`` (name -> array) into float64 arrays (enums as value codes, bools as
         0/1) for the features in ``names`` (default: all). Returns the arrays and the row count.
+
+        Raises :class:`RuleError` for a column of the wrong type, as ``classify`` does for one
+        case: a bool column that is not of dtype bool, a value not of its enum, a number that is
+        not a whole number for an int feature. Ranges are not checked.
         """
         wanted = list(self.names if names is None else names)
         encoded: dict[str, np.ndarray] = {}
@@ -249,6 +276,12 @@ class FeatureSchema:
                 if raw.dtype.kind not in "iuf":
                     raise RuleError(f"column {name!r} is a {feat.kind} feature, got dtype {raw.dtype}")
                 arr = raw.astype(np.float64, copy=False)
+                if feat.kind == "int" and raw.dtype.kind == "f":
+                    whole = np.isfinite(arr) & (arr == np.floor(arr))
+                    if not whole.all():
+                        row = int(np.flatnonzero(~whole)[0])
+                        raise RuleError(f"column {name!r} is an int feature, got "
+                                        f"{raw[row].item()!r} in row {row}")
             if rows is None:
                 rows = arr.shape[0]
             elif arr.shape[0] != rows:

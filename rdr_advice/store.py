@@ -1,8 +1,12 @@
-"""Durable files: atomic writes and an append-only journal.
+"""Durable files: bounded reads, atomic writes and an append-only journal.
 
+:func:`read_text` reads a rule file with a bound (:data:`~rdr_advice.limits.MAX_TEXT_CHARS`
+bytes), so ``/dev/zero`` or a huge file is a positioned error, not a ``MemoryError``.
 :func:`atomic_write_text` writes to a temporary file in the target's folder, flushes and fsyncs
 it, then renames it over the target, so a reader (or a crash at any moment) sees either the old
-file or the new one, never a partial one. :class:`Journal` appends one JSON object per line and
+file or the new one, never a partial one; a symbolic link is written through (its target is
+replaced, the link stays), and the temporary file is removed on any exception (only a kill
+leaves one behind). :class:`Journal` appends one JSON object per line and
 fsyncs each; a torn last line (a kill mid-write) is skipped when the journal is read.
 """
 
@@ -14,12 +18,47 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "Journal"]
+from .errors import RuleError
+from .limits import MAX_TEXT_CHARS
+
+__all__ = ["read_text", "atomic_write_text", "atomic_write_bytes", "Journal"]
+
+
+def read_text(path: str | os.PathLike, *, limit: int = MAX_TEXT_CHARS) -> str:
+    """The UTF-8 text of the file at ``path``, reading at most ``limit`` bytes.
+
+    Raises :class:`RuleError` at the first byte past ``limit`` (line and column counted in the
+    bytes read), or at the first byte that is not UTF-8; :class:`OSError` when the file cannot
+    be opened or read.
+    """
+    name = os.fspath(path)
+    with open(name, "rb") as handle:
+        data = handle.read(limit + 1)
+    if len(data) > limit:
+        line, column = _byte_position(data, limit)
+        raise RuleError(f"the file is longer than the limit of {limit:,} bytes; split it into "
+                        "smaller rule files", path=name, line=line, column=column)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line, column = _byte_position(data, err.start)
+        raise RuleError(f"the file is not UTF-8 text ({err.reason} at byte {err.start})",
+                        path=name, line=line, column=column) from None
+
+
+def _byte_position(data: bytes, offset: int) -> tuple[int, int]:
+    """1-based line and column (in characters of the valid text before it) of byte ``offset``."""
+    start = data.rfind(b"\n", 0, offset) + 1
+    column = len(data[start:offset].decode("utf-8", errors="replace")) + 1
+    return data.count(b"\n", 0, offset) + 1, column
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Replace ``path`` by ``data`` atomically (temporary file, fsync, rename)."""
-    target = Path(path)
+    """Replace ``path`` by ``data`` atomically (temporary file, fsync, rename).
+
+    When ``path`` is a symbolic link, the file it points to is replaced and the link is kept.
+    """
+    target = Path(os.path.realpath(path)) if os.path.islink(path) else Path(path)
     folder = target.parent if str(target.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
     try:

@@ -8,8 +8,9 @@ export SDL_VIDEODRIVER=dummy MPLBACKEND=Agg
 .venv/bin/rdr-advice check examples/valley.rdr
 .venv/bin/rdr-advice experiment mountain-car --runs 10 --episodes 100 --jobs 2 --out results/mountain-car
 .venv/bin/rdr-advice experiment self-driving-car --runs 5 --episodes 100 --jobs 2 --out results/self-driving-car
-.venv/bin/rdr-advice experiment robot --runs 1 --episodes 5 --jobs 2 --out results/robot
+.venv/bin/rdr-advice experiment robot --runs 2 --episodes 40 --jobs 2 --out results/robot
 echo
 echo "Reports: results/mountain-car/report.md, results/self-driving-car/report.md, results/robot/report.md"
-echo "Plots:   results/*/steps_per_episode.png, reward_per_episode.png, interactions.png"
+echo "Plots:   results/*/steps_per_episode.png, reward_per_episode.png, interactions.png, greedy.png, reuse.png, success.png"
+echo "Each report opens with the paper's claims and which of them hold at this reduced scale."
 echo "The paper's scale: rdr-advice experiment mountain-car (100 runs x 500 episodes); see docs/results.md"

@@ -97,7 +97,7 @@ def test_coverage_of_a_missing_file_exits_2_without_traceback(tmp_path):
     result = subprocess.run([CLI, "coverage", str(tmp_path / "nope.rdr")], capture_output=True,
                             text=True)
     assert result.returncode == 2
-    assert "nope.rdr:0:0: error:" in result.stderr and "Traceback" not in result.stderr
+    assert result.stderr == f"{tmp_path / 'nope.rdr'}: error: no such file\n"
 
 
 def test_check_warns_about_unreachable_and_shadowed_rules_with_their_positions(broken):

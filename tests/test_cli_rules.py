@@ -48,7 +48,7 @@ def test_check_warns_about_constants_outside_a_range(tmp_path, capsys):
 def test_missing_file_is_exit_2_without_traceback(tmp_path):
     result = subprocess.run([CLI, "check", str(tmp_path / "nope.rdr")], capture_output=True, text=True)
     assert result.returncode == 2
-    assert "nope.rdr:0:0: error:" in result.stderr and "Traceback" not in result.stderr
+    assert result.stderr == f"{tmp_path / 'nope.rdr'}: error: no such file\n"
 
 
 def test_fmt_prints_canonical_text_and_write_rewrites_atomically(valley, capsys):

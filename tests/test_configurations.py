@@ -195,3 +195,13 @@ def test_a_k_sweep_key_trains_bpa_r_with_its_k_as_run_robot_does():
     assert record.steps == tuple(direct.steps[0]) and record.interactions == tuple(
         direct.interactions[0])
     assert record.reward == pytest.approx(tuple(direct.rewards[0]))
+
+
+def test_the_silent_k_sweep_keys_silence_the_trainer_on_covered_clusters():
+    arena = "rdr_advice/DomesticRobotArena-v0"
+    silent = run_unit(Unit("robot-k", arena, "bpa-r@k2-silent", (0,), 2, 3, "paper"))[0]
+    talking = run_unit(Unit("robot-k", arena, "bpa-r@k2", (0,), 2, 3, "paper"))[0]
+    # silent: each of the 2 clusters is advised at most once; the [SEN] trainer goes on
+    assert 1 <= sum(silent.interactions) <= 2 < sum(talking.interactions)
+    assert experiment("robot-k").agent("bpa-r@k32-silent") == (
+        "bpa-r", experiment("robot-k").variants["bpa-r@k32-silent"])

@@ -413,6 +413,7 @@ def test_plots_draw_95_percent_bands_and_name_the_runs(tmp_path, monkeypatch):
     # two figures x two panels holding pi-r (UQL + PI-R in each), as wide as the smoothed curve
     assert len(bands) == 8 and all(len(x) == 120 - 2 + 1 for x, lo, hi in bands)
     assert all((lo <= hi).all() and (lo < hi).any() for x, lo, hi in bands)
+    captions = [" ".join(c.split()) for c in captions]  # captions wrap to the figure's width
     figure_captions = [c for c in captions if "steps per episode" in c or "reward per" in c
                        or "interactions" in c]
     # steps, reward, interactions and interactions against success (mountain car's episodes

@@ -12,7 +12,9 @@ from .strategies import kb_texts
 TOKENS = ["rule", "if", "then", "and", "or", "not", "(", ")", "{", "}", "case", "except", ":",
           ",", "<", "<=", "==", "position", "velocity", "blocked", "mode", "park", "-0.5", "3",
           "none", "push_left", "features", "actions", "float", "in", "[", "]", "step", "\n", '"x"',
-          "meta", "default", "env", "enum", "bool", "true", "#", "é", "\t"]
+          "meta", "default", "env", "enum", "bool", "true", "#", "é", "\t",
+          # extreme input (issue 14): numbers beyond a float, deep nesting, Bidi controls
+          "1e400", "-1e400", "9" * 310, "1e-300", "not " * 120, "(" * 120, "\u202e", "\u2066"]
 
 
 def assert_positioned(text):

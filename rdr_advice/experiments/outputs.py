@@ -304,6 +304,16 @@ def _band(ax, x, mean, lo, hi, label, style, faint=None, clip=None) -> None:
     ax.fill_between(x, lo, hi, alpha=0.18, color=line.get_color(), linewidth=0)
 
 
+def _caption(fig, text: str, fontsize: int = 10) -> None:
+    """A figure caption whose lines are wrapped to the figure's width (a one-panel figure
+    cannot hold a long caption on one line)."""
+    import textwrap
+
+    width = max(40, int(fig.get_figwidth() * 14))
+    fig.suptitle("\n".join(textwrap.fill(line, width) for line in text.split("\n")),
+                 fontsize=fontsize)
+
+
 def _finish(ax, title: str, xlabel: str, ylabel: str) -> None:
     ax.set_title(title)
     ax.set_xlabel(xlabel)
@@ -366,7 +376,7 @@ def _plots(exp: Experiment, summary: dict, records: Mapping[str, Sequence[RunRec
                 mean, lo, hi = interval_band(matrix, what=key)
                 _band(ax, x, mean, lo, hi, key.upper(), _style(exp, key), faint)
             _finish(ax, title, "episode", label)
-        fig.suptitle(f"{exp.name}: {label}\n(line: mean over {runs}; band: 95% t interval over "
+        _caption(fig, f"{exp.name}: {label}\n(line: mean over {runs}; band: 95% t interval over "
                      f"runs{smoothed})", fontsize=10)
         written.append(_save(plt, fig, out / f"{metric}_per_episode.png"))
     written.append(_interactions_plot(plt, exp, summary, out, runs))
@@ -436,7 +446,7 @@ def _greedy_plot(plt, exp: Experiment, summary: dict, records, out: Path, runs: 
             _band(ax, np.array(points), mean, lo, hi, key.upper(),
                   {**_style(exp, key), "marker": "o", "markersize": 3})
         _finish(ax, title, "training episodes before the evaluation", "greedy-episode reward")
-    fig.suptitle(f"{exp.name}: greedy evaluation episodes (no exploration, no advice)\n"
+    _caption(fig, f"{exp.name}: greedy evaluation episodes (no exploration, no advice)\n"
                  f"(line: mean over {runs}; band: 95% t interval over runs)", fontsize=10)
     return _save(plt, fig, out / "greedy.png")
 
@@ -483,7 +493,7 @@ def _reuse_plot(plt, exp: Experiment, summary: dict, records, out: Path, runs: s
     fig.legend(handles, labels, loc="lower center", ncol=min(4, max(1, len(labels))),
                fontsize=8, frameon=False)
     fig.subplots_adjust(bottom=0.12 + 0.034 * ((len(labels) + 3) // 4), top=0.84)
-    fig.suptitle(f"{exp.name}: reuse of stored advice over {episodes} episodes\n(line: mean "
+    _caption(fig, f"{exp.name}: reuse of stored advice over {episodes} episodes\n(line: mean "
                  f"over {runs} (the runs with a value at the episode); band: 95% t interval, "
                  "cut to [0, 1])", fontsize=10)
     return _save(plt, fig, out / "reuse.png", tight=False)
@@ -681,11 +691,21 @@ def _report(exp: Experiment, summary: dict) -> str:
                 if pair[0][0] in agents or pair[1][0] in agents]
         if rows:
             lines += ["## Table 5: interactions (% of steps), non-persistent vs persistent", "",
-                      "| user | paper non-persistent | ours | paper persistent | ours |",
-                      "|---|---|---|---|---|"]
+                      "Ours are interactions per run and their share of that run's steps. The "
+                      "paper's columns are not alike: its non-persistent counts are close to the "
+                      "*total steps* of a run, not to availability x steps (evaluative "
+                      "pessimistic: 500,499 is about 500 episodes x 1,001 steps, impossible as "
+                      "interactions at 13.43% availability), so the last column gives our "
+                      "non-persistent agent's steps per run beside them; its persistent "
+                      "percentages do not match its counts (informative realistic: 255 at 0.01% "
+                      "would need 2.5 million steps).", "",
+                      "| user | paper non-persistent | ours | paper persistent | ours | "
+                      "our non-persistent steps / run |",
+                      "|---|---|---|---|---|---|"]
             for user, ((np_key, np_n, np_pct), (p_key, p_n, p_pct)) in rows:
+                steps = (_fmt_int(agents[np_key]["steps"]) if np_key in agents else "not run")
                 lines.append(f"| {user} | {np_n:,} ({np_pct}) | {_cell(agents, np_key)} | "
-                             f"{p_n:,} ({p_pct}) | {_cell(agents, p_key)} |")
+                             f"{p_n:,} ({p_pct}) | {_cell(agents, p_key)} | {steps} |")
             lines.append("")
         rows = [(lvl, pair) for lvl, pair in TABLE6.items() if pair[0][0] in agents or pair[1][0] in agents]
         if rows:

@@ -131,8 +131,15 @@ _STUDY_VARIANTS = {f"{base}@{name}": Variant(base, f"{base} with PPR '{name}': "
 
 #: the robot's k-means sweep ([SEN]: k = 2)
 ROBOT_K_SWEEP = (2, 8, 32)
-_ROBOT_K_VARIANTS = {f"bpa-r@k{k}": Variant("bpa-r", f"bpa-r with k-means k = {k}",
-                                            learner={"n_clusters": k}) for k in ROBOT_K_SWEEP}
+_ROBOT_K_VARIANTS = {
+    **{f"bpa-r@k{k}": Variant("bpa-r", f"bpa-r with k-means k = {k} (the [SEN] trainer: "
+                                       "advises covered clusters too)",
+                              learner={"n_clusters": k}) for k in ROBOT_K_SWEEP},
+    **{f"bpa-r@k{k}-silent": Variant("bpa-r", f"bpa-r with k-means k = {k} and a trainer "
+                                              "silent on clusters that hold advice",
+                                     learner={"n_clusters": k, "silence_covered": True})
+       for k in ROBOT_K_SWEEP},
+}
 
 _MC = "rdr_advice/MountainCar-v0"
 _CAR = "rdr_advice/SelfDrivingCar-v0"
@@ -220,9 +227,13 @@ EXPERIMENTS: dict[str, Experiment] = {
         setups=_ROBOT_SETUPS, success_steps=300, batched_runs=False),
     "robot-k": Experiment(
         name="robot-k", env=_ARENA, agents=tuple(_ROBOT_K_VARIANTS), runs=3, episodes=500,
-        reference="bpa-r@k2", plot_groups={"k-means k": tuple(_ROBOT_K_VARIANTS)},
-        note="the bpa-r agent with k-means k = 2 ([SEN]), 8 and 32: interactions against "
-             "success.", setups=_ROBOT_SETUPS, variants=_ROBOT_K_VARIANTS, success_steps=300,
+        reference="bpa-r@k2",
+        plot_groups={"the [SEN] trainer (advises covered clusters)":
+                     tuple(k for k in _ROBOT_K_VARIANTS if not k.endswith("-silent")),
+                     "a trainer silent on covered clusters":
+                     tuple(k for k in _ROBOT_K_VARIANTS if k.endswith("-silent"))},
+        note="the bpa-r agent with k-means k = 2 ([SEN]), 8 and 32, with the [SEN] trainer and "
+             "with one silent on covered clusters: interactions against success.", setups=_ROBOT_SETUPS, variants=_ROBOT_K_VARIANTS, success_steps=300,
         batched_runs=False),
     "ppr-study": Experiment(
         name="ppr-study", env=_MC, agents=("uql", "pi-r-noppr", *_STUDY_VARIANTS), runs=20,
