@@ -95,7 +95,7 @@ import torch.nn.functional as F
 from rdr_advice.advice import (INFORMATIVE, AdviceModel, KMeansAdvice, NoAdvice,
                                OnlineClusterAdvice, States)
 from rdr_advice.agent_names import PRESET_NAMES, AgentSpec, resolve_agent, short_name
-from rdr_advice.checks import is_int, is_number
+from rdr_advice.checks import is_int, is_number, positive_int
 from rdr_advice.errors import ConfigError, did_you_mean
 from rdr_advice.ppr import PPR, PPRConfig
 from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE, Query, StateUser,
@@ -519,12 +519,9 @@ class DQNAgent:
         ``greedy_rewards`` (``(1, G)``). A ``KeyboardInterrupt`` (or a subclass, e.g. a person
         quitting the trainer) raised while training leaves with the finished episodes' result
         as its ``result`` attribute."""
-        if not is_int(episodes) or episodes < 1:
-            raise ConfigError(f"episodes must be a positive int, got {episodes!r}")
-        if greedy_every is not None and (not is_int(greedy_every) or greedy_every < 1):
-            raise ConfigError(f"greedy_every must be a positive int or None, got "
-                              f"{greedy_every!r}")
-        episodes = int(episodes)
+        episodes = positive_int("episodes", episodes)
+        if greedy_every is not None:
+            positive_int("greedy_every", greedy_every)
         cfg = self.config
         env, replay, model, user, ppr = self.env, self.replay, self.advice_model, self.user, self.ppr
         persistent = model.persistent

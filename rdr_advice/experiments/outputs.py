@@ -251,9 +251,9 @@ def _csv(recs: Sequence[RunRecord]) -> str:
     writer.writerow(["run", "seed", "episode", "steps", "reward", "interactions", "reuses",
                      "reuse_probability", "greedy_steps", "greedy_reward"])
     for r in recs:
-        all_reuses = getattr(r, "reuses", ())
-        probabilities = getattr(r, "reuse_probability", ())
-        greedy = {at - 1: k for k, at in enumerate(getattr(r, "greedy_at", ()))}
+        all_reuses = _field(r, "reuses")
+        probabilities = _field(r, "reuse_probability")
+        greedy = {at - 1: k for k, at in enumerate(_field(r, "greedy_at"))}
         for e in range(len(r.steps)):
             reuses = all_reuses[e] if e < len(all_reuses) else ""
             prob = probabilities[e] if e < len(probabilities) else math.nan
@@ -413,14 +413,17 @@ def _interactions_plot(plt, exp: Experiment, summary: dict, out: Path, runs: str
 def _success_plot(plt, exp: Experiment, summary: dict, out: Path, runs: str) -> Path:
     agents = {k: a for k, a in summary["agents"].items() if "success_rate" in a}
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
+
+    def bars(value: dict, low: float, high: float, scale: float = 1.0) -> list[list[float]]:
+        # the interval's two arms, cut to the metric's range [low, high]
+        lo, hi = (min(max(v, low), high) for v in value["ci95"])
+        return [[scale * max(value["mean"] - lo, 0.0)], [scale * max(hi - value["mean"], 0.0)]]
+
     for i, (key, a) in enumerate(agents.items()):
         x, y = a["total_interactions"], a["success_rate"]
-        xerr = [[max(x["mean"] - max(x["ci95"][0], 0.0), 0.0)], [max(x["ci95"][1] - x["mean"], 0.0)]]
-        yerr = [[max(y["mean"] - max(y["ci95"][0], 0.0), 0.0)],
-                [max(min(y["ci95"][1], 1.0) - y["mean"], 0.0)]]
-        ax.errorbar([x["mean"]], [100 * y["mean"]], xerr=xerr,
-                    yerr=[[100 * yerr[0][0]], [100 * yerr[1][0]]], fmt="o", capsize=3,
-                    color=f"C{i % 10}", label=key.upper())
+        ax.errorbar([x["mean"]], [100 * y["mean"]], xerr=bars(x, 0.0, math.inf),
+                    yerr=bars(y, 0.0, 1.0, 100.0), fmt="o", capsize=3, color=f"C{i % 10}",
+                    label=key.upper())
     ax.set_xscale("symlog")
     ax.set_xlim(left=0)
     ax.set_ylim(-2, 102)
