@@ -55,6 +55,7 @@ from rdr_advice.ppr import PPR, PPRConfig
 from rdr_advice.store import atomic_write_text
 from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
                               Query, User)
+from rdr_advice.wording import counted
 
 from .batch_env import BatchEnv
 from .progress import progress_bar
@@ -233,8 +234,8 @@ class TabularAgent:
         if advice_model is None:
             advice_model = NoAdvice(self.n_runs, self.n_actions, self.advice_type)
         if advice_model.n_runs != self.n_runs:
-            raise ConfigError(f"the advice model holds {advice_model.n_runs} runs, the agent "
-                              f"{self.n_runs}")
+            raise ConfigError(f"the advice model holds {counted(advice_model.n_runs, 'run')}, "
+                              f"the agent {self.n_runs}")
         if advice_model.advice_type != self.advice_type:
             raise ConfigError(f"the advice model keeps {advice_model.advice_type} advice, the "
                               f"agent takes {self.advice_type}")

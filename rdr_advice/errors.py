@@ -15,12 +15,16 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 
+from .wording import counted
+
 __all__ = [
     "RdrAdviceError",
     "ConfigError",
     "RuleError",
     "RuleSyntaxError",
     "CornerstoneConflict",
+    "DuplicateRuleName",
+    "NothingToRefine",
     "Conflict",
     "did_you_mean",
 ]
@@ -148,10 +152,36 @@ class CornerstoneConflict(RuleError):
         self.conflicts = list(conflicts)
         lines = "; ".join(c.describe() for c in self.conflicts)
         super().__init__(
-            f"the new rule changes {len(self.conflicts)} cornerstone case(s): {lines}; add "
+            f"the new rule changes {counted(len(self.conflicts), 'cornerstone case')}: {lines}; add "
             "conditions that exclude them or exempt their rules",
             **kwargs,
         )
+
+
+class DuplicateRuleName(RuleError):
+    """A new rule was given the name of a rule the knowledge base holds already.
+
+    ``name`` is the name asked for; pick another (or leave the name out for a fresh one).
+    """
+
+    def __init__(self, name: str, **kwargs) -> None:
+        self.name = name
+        super().__init__(f"a rule named {name!r} exists already", **kwargs)
+
+
+class NothingToRefine(RuleError):
+    """A new rule would give a case the action it gets already, so it would change nothing.
+
+    ``action`` is that action (``None``: no advice) and ``rule`` the rule that concludes the case
+    (``None``: the root's default).
+    """
+
+    def __init__(self, action: str | None, rule: str | None, **kwargs) -> None:
+        self.action = action
+        self.rule = rule
+        by = f"rule {rule!r}" if rule is not None else "the root (default)"
+        super().__init__(f"the case already gets {action or 'none'} from {by}; nothing to "
+                         "refine", **kwargs)
 
 
 def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:

@@ -37,7 +37,7 @@ from .conditions import (
     conjunction,
     format_value,
 )
-from .errors import Conflict, CornerstoneConflict, RuleError
+from .errors import Conflict, CornerstoneConflict, DuplicateRuleName, NothingToRefine, RuleError
 from .inference import compile_chain
 from .limits import MAX_EXCEPT_DEPTH, check_condition, check_string, finite_number
 from .schema import FeatureSchema
@@ -501,7 +501,7 @@ class KnowledgeBase:
         if not isinstance(name, str) or not is_identifier(name):
             raise RuleError(f"{name!r} is not a valid rule name (an identifier, not a reserved word)")
         if any(r.name == name for r in self.rules):
-            raise RuleError(f"a rule named {name!r} exists already")
+            raise DuplicateRuleName(name)
         exempt = frozenset(exempt)
         for owner in exempt:
             self.rule(owner)
@@ -521,8 +521,7 @@ class KnowledgeBase:
                             f"more than the limit of {MAX_EXCEPT_DEPTH}")
         current = parent.action if parent is not None else self.default
         if current == action:
-            by = f"rule {parent.name!r}" if parent is not None else "the root (default)"
-            raise RuleError(f"the case already gets {action or 'none'} from {by}; nothing to refine")
+            raise NothingToRefine(action, parent.name if parent is not None else None)
         new_rule = Rule(name, cond, action, cases=[case], meta=meta)
         # The new rule goes last in the parent's block, so it is tried exactly for the cases
         # that conclude at the parent today: a stored case changes action if and only if it
@@ -545,7 +544,8 @@ class KnowledgeBase:
             owner = self.rule(conflict.owner)
             owner.cases = [c for c in owner.cases if c != conflict.case]
             owner.case_positions = []
-            rule.cases.append(dict(conflict.case))
+            if conflict.case not in rule.cases:  # the new rule's own case may be one of them
+                rule.cases.append(dict(conflict.case))
         parent = self.rule(proposal.parent) if proposal.parent is not None else None
         self._block_of(parent).append(rule)
         self._recompile()
@@ -596,10 +596,8 @@ class KnowledgeBase:
         action = self._as_action(action)
         try:
             conflicts = self.propose(case, action, TRUE, name="_suggest_probe").conflicts
-        except RuleError as err:
-            if "already gets" in err.message:
-                return []
-            raise
+        except NothingToRefine:
+            return []
         others = [c.case for c in conflicts]
         candidates: dict[str, Condition] = {}
         for feat in self.schema.features:

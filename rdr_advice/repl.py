@@ -120,13 +120,13 @@ class Repl:
             except KeyboardInterrupt:
                 interrupts += 1
                 if interrupts >= 2:
-                    self.write(f"^C\n{self.session.farewell()}")
+                    self.write("^C\n" + self.session.closing_summary())
                     return Outcome(QUIT)
                 self.write("^C (press Ctrl-C again, or type quit, to end the session; every "
                            "accepted change is saved)")
                 continue
             except EOFError:
-                self.write(self.session.farewell())
+                self.write(self.session.closing_summary())
                 return Outcome(QUIT)
             interrupts = 0
             try:

@@ -54,13 +54,16 @@ import datetime as _dt
 import hashlib
 import os
 import re
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import ConfigError, Conflict, RdrAdviceError, RuleError, did_you_mean
+from .errors import (ConfigError, Conflict, DuplicateRuleName, RdrAdviceError, RuleError,
+                     did_you_mean)
 from .rdr import KnowledgeBase, Proposal
-from .store import Journal, atomic_write_text
+from .store import Journal, JournalWarning, atomic_write_text
+from .wording import counted
 
 __all__ = [
     "Session",
@@ -207,6 +210,8 @@ class Session:
         self._pending: _Pending | None = None
         self._start = 0
         self._warnings: list[str] = []
+        self._summarised = False
+        self._file_sha256: str | None = None
         self.no_one_off: str | None = None
         """Why ``advise`` is refused (the agent cannot keep single-state advice), or None."""
         self.no_rules: str | None = None
@@ -229,10 +234,14 @@ class Session:
         if target.exists():
             kb = load(target, env=env, schema=schema)
             session = cls(kb, target, config=config, **kwargs)
+            session._reconcile_journal()
             return session
         if schema is None and env is None:
             raise ConfigError(f"rule file {str(target)!r} does not exist; give --env ID to "
                               "create it for an environment")
+        if not target.parent.is_dir():
+            raise ConfigError(f"cannot create rule file {str(target)!r}: there is no folder "
+                              f"{str(target.parent)!r}; create it first or choose another path")
         if schema is None:
             from .environments import schema_for_env
 
@@ -344,8 +353,8 @@ class Session:
                 lines.append(f"  {row.feature:<{w}}  {_short(row.case_value):>12}  "
                              f"{_short(row.cornerstone_value):>12}{mark}")
         if len(diffs) > limit:
-            lines.append(f"  ({len(diffs) - limit} more cornerstone(s) of rule {diffs[0].rule}; "
-                         "see cases)")
+            lines.append(f"  ({counted(len(diffs) - limit, 'more cornerstone')} of rule "
+                         f"{diffs[0].rule}; see cases)")
         return lines
 
     def _cmd_why(self, rest: str, col: int) -> Reply:
@@ -415,11 +424,12 @@ class Session:
                 exempt = frozenset(c.owner for c in proposal.conflicts)
                 proposal = self.kb.propose(case, action, cond, name=name, exempt=exempt,
                                            meta=self._meta())
+        except DuplicateRuleName as err:
+            raise _error(err.message, name_col) from None
         except RuleError as err:
             if err.column and err.path == "<command>":
                 raise
-            at = name_col if name is not None and "exists already" in err.message else cond_col
-            raise _error(err.message, at) from None
+            raise _error(err.message, cond_col) from None
         if proposal.blocking:
             self._pending = _Pending(name, cond.text(), action, frozenset(exempt), proposal)
             return Reply(self._refusal_text(proposal), error=True)
@@ -461,14 +471,15 @@ class Session:
         lines = [f"added {rule.header()}", f"  as {where}; saved {self.path}"]
         if proposal.conflicts:
             moved = ", ".join(sorted({c.owner for c in proposal.conflicts}))
-            lines.append(f"  {len(proposal.conflicts)} exempted cornerstone case(s) of {moved} "
-                         f"now belong to {rule.name}")
+            moved_cases = counted(len(proposal.conflicts), "exempted cornerstone case")
+            verb = "now belongs" if len(proposal.conflicts) == 1 else "now belong"
+            lines.append(f"  {moved_cases} of {moved} {verb} to {rule.name}")
         self._changed()
         return Reply("\n".join(lines))
 
     def _refusal_text(self, proposal: Proposal) -> str:
         blocking = proposal.blocking
-        lines = [f"refused: the rule would change {len(blocking)} cornerstone case(s):"]
+        lines = [f"refused: the rule would change {counted(len(blocking), 'cornerstone case')}:"]
         for k, conflict in enumerate(blocking, 1):
             lines.append(f"  {k}. {_describe_conflict(conflict)}")
         owners = ",".join(sorted({c.owner for c in blocking}))
@@ -493,13 +504,16 @@ class Session:
         suggestions = self.kb.suggest_conditions(case, action, limit=self.config.suggestions)
         probe = self.kb.propose(case, action, "true", name="_suggest_probe")
         total = len(probe.conflicts)
+        if total:  # a condition that excludes none of the conflicts does not help
+            suggestions = [s for s in suggestions if s.excludes]
         if not suggestions:
-            owners = ",".join(sorted({c.owner for c in probe.conflicts}))
-            return Reply("no condition tells this state apart from the conflicting cornerstone "
-                         f"case(s), which have the same values; accept the change with "
-                         f"`rule if true then {action or 'none'} exempt {owners}`")
+            return Reply("no condition tells this state apart from the conflicting "
+                         f"{'cornerstone case' if total == 1 else 'cornerstone cases'}, which "
+                         f"{'has' if total == 1 else 'have'} the same values; accept the change "
+                         f"with {self._exempting_rule(action, probe)}")
         head = (f"conditions for a rule giving {_describe_action(action)} here"
-                + (f" ({total} cornerstone case(s) conflict with `true`):" if total else
+                + (f" ({counted(total, 'cornerstone case')} "
+                   f"{'conflicts' if total == 1 else 'conflict'} with `true`):" if total else
                    " (no cornerstone conflicts):"))
         lines = [head]
         width = max(len(s.text) for s in suggestions)
@@ -511,6 +525,19 @@ class Session:
                 note = ""
             lines.append(f"  {k:>2}. {s.text:<{width}}  {note}".rstrip())
         return Reply("\n".join(lines))
+
+    def _exempting_rule(self, action: str | None, probe: Proposal) -> str:
+        """The command that accepts a rule for ``action`` here with the exemptions it needs:
+        the refused rule (its name and condition) when it was for ``action``, else a rule on
+        ``true`` (``probe`` is the proposal of that rule)."""
+        pending = self._pending
+        if pending is not None and pending.action == action:
+            owners = ",".join(sorted(pending.exempt | {c.owner for c in pending.proposal.blocking}))
+            name = f"{pending.name}: " if pending.name is not None else ""
+            return (f"`rule {name}if {pending.condition} then {action or 'none'} exempt "
+                    f"{owners}` (or `exempt all`)")
+        owners = ",".join(sorted({c.owner for c in probe.conflicts}))
+        return f"`rule if true then {action or 'none'} exempt {owners}`"
 
     def _cmd_cases(self, rest: str, col: int) -> Reply:
         word = rest.strip()
@@ -528,7 +555,7 @@ class Session:
             action = self.kb.rule(owner).action
             values = ", ".join(f"{n}: {_short(v)}" for n, v in case.items())
             lines.append(f"  {k:>2}. {owner} -> {action or 'none'}  {{ {values} }}")
-        return Reply(f"{len(stones)} cornerstone case(s):\n" + "\n".join(lines))
+        return Reply(f"{counted(len(stones), 'cornerstone case')}:\n" + "\n".join(lines))
 
     def _cmd_rules(self, rest: str, col: int) -> Reply:
         _no_args(rest, col, "rules")
@@ -598,8 +625,8 @@ class Session:
     def _cmd_save(self, rest: str, col: int) -> Reply:
         _no_args(rest, col, "save")
         self._store({"op": "save"})
-        return Reply(f"saved {self.path} ({len(self.kb.rules)} rules, "
-                     f"{len(self.kb.cornerstones())} cornerstone cases)")
+        return Reply(f"saved {self.path} ({counted(len(self.kb.rules), 'rule')}, "
+                     f"{counted(len(self.kb.cornerstones()), 'cornerstone case')})")
 
     def _cmd_continue(self, rest: str, col: int) -> Reply:
         if not self.training:
@@ -616,12 +643,22 @@ class Session:
 
     def _cmd_quit(self, rest: str, col: int) -> Reply:
         _no_args(rest, col, "quit")
-        return Reply(self.farewell(), outcome=Outcome(QUIT))
+        return Reply(self.closing_summary(), outcome=Outcome(QUIT))
 
     def farewell(self) -> str:
-        """The line shown when the session ends (every change is saved already)."""
-        return (f"{self.path}: {len(self.kb.rules)} rules, {self.accepted} change(s) this "
-                "session, all saved")
+        """The line that sums the session up (every change is saved already):
+        ``FILE: 3 rules, 1 change this session, all saved``."""
+        return (f"{self.path}: {counted(len(self.kb.rules), 'rule')}, "
+                f"{counted(self.accepted, 'change')} this session, all saved")
+
+    def closing_summary(self) -> str:
+        """:meth:`farewell` the first time it is asked for, ``""`` after that, so that the
+        front end (at ``quit``, Ctrl-D, Ctrl-C twice) and the command that ran the session
+        (after its own report) do not both print it."""
+        if self._summarised:
+            return ""
+        self._summarised = True
+        return self.farewell()
 
     # -- completion ----------------------------------------------------------------------
     def completions(self, text: str) -> tuple[str, list[str]]:
@@ -786,11 +823,16 @@ class Session:
         return removed
 
     def _store(self, entry: dict) -> None:
-        """Save the rule file atomically, then journal ``entry`` (with the file's hash).
+        """Journal ``entry`` (with the hash of the text it saves), then save the rule file
+        atomically.
 
-        The text is parsed back before it replaces the file, so the file on disk always loads:
-        a change whose text would not load raises :class:`RuleError` and leaves the file as it
-        was (the caller takes the change back).
+        The text is parsed back first, so the file on disk always loads: a change whose text
+        would not load raises :class:`RuleError` and leaves the file (and the journal) as they
+        were (the caller takes the change back). The journal entry goes first, so a kill
+        between the two leaves the journal one entry ahead of the file, never behind it: the
+        next :meth:`open` finds the entry whose hash the file does not have and records that
+        its change was not saved (see :meth:`_reconcile_journal`). A failed write of the file
+        is recorded at once the same way.
         """
         from . import loads
 
@@ -801,22 +843,69 @@ class Session:
         except RuleError as err:
             raise RuleError(f"the change was not saved: the rule file would not load again "
                             f"({err})") from None
-        atomic_write_text(self.path, text)
-        self.kb.path = str(self.path)
         if self.config.journal:
             entry = dict(entry)
             entry.setdefault("at", _now())
             entry["rules"] = len(self.kb.rules)
-            entry["sha256"] = hashlib.sha256(text.encode("utf-8")).hexdigest()
+            entry["sha256"] = _sha256(text.encode("utf-8"))
+            entry["replaces"] = self._file_sha256
             if self.pause is not None and self.pause.episode is not None:
                 entry["episode"] = int(self.pause.episode)
                 if self.pause.step is not None:
                     entry["step"] = int(self.pause.step)
-            try:
-                self.journal.append(entry)
-            except OSError as err:  # the change is in the rule file; only its log entry is lost
-                self._warnings.append(f"warning: the journal {self.journal.path} was not "
-                                      f"written: {err}")
+            self._journal(entry)
+        try:
+            atomic_write_text(self.path, text)
+        except OSError as err:
+            if self.config.journal:
+                self._journal({"op": "unsaved", "at": _now(), "rule": entry.get("rule"),
+                               "reason": str(err)})
+            raise
+        self.kb.path = str(self.path)
+        self._file_sha256 = _sha256(text.encode("utf-8"))
+
+    def _journal(self, entry: dict) -> None:
+        """Append ``entry`` to the journal; a failure is a warning shown with the reply (the
+        rule file, not the journal, holds the changes)."""
+        try:
+            self.journal.append(entry)
+        except OSError as err:
+            self._warnings.append(f"warning: the journal {self.journal.path} was not "
+                                  f"written: {err}")
+
+    def _reconcile_journal(self) -> None:
+        """Make the journal agree with the rule file as it was opened.
+
+        Every entry holds the hash of the file it saves (``sha256``) and of the file it
+        replaces (``replaces``). Torn lines are skipped (with a warning, shown with the first
+        reply). When the file's hash is not the one of the journal's last entry, an entry
+        ``{"op": "recover"}`` records what was found: ``"found": "unsaved"`` when the file is
+        the one that entry replaces (a kill between the entry and the file's rename: that change
+        was never reported accepted and is not in the file; ``"unsaved"`` names its rule),
+        ``"found": "edited"`` otherwise (the file was changed outside the trainer). Either way
+        the new entry holds the file's hash, so journal and file agree from here on.
+        """
+        try:
+            self._file_sha256 = digest = _sha256(self.path.read_bytes())
+        except OSError:
+            return
+        if not self.config.journal:
+            return
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", JournalWarning)
+            hashed = [e for e in self.journal.entries() if isinstance(e.get("sha256"), str)]
+        self._warnings.extend(f"warning: {w.message}" for w in caught
+                              if issubclass(w.category, JournalWarning))
+        if not hashed:
+            return
+        last = hashed[-1]
+        if last["sha256"] == digest:
+            return
+        unsaved = last.get("replaces") == digest
+        self._journal({"op": "recover", "at": _now(),
+                       "found": "unsaved" if unsaved else "edited",
+                       "unsaved": last.get("rule") if unsaved else None,
+                       "rules": len(self.kb.rules), "sha256": digest, "replaces": digest})
 
     def _changed(self) -> None:
         if self.on_change is not None:
@@ -824,6 +913,10 @@ class Session:
 
 
 # -- formatting -----------------------------------------------------------------------
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
 def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 

@@ -71,7 +71,7 @@ def test_refused_then_accepted_with_a_condition_then_undone_saved_and_reloaded(r
         "quit"]) + ENTER
     outcome, text = drive(session, keys)
     assert outcome.kind == QUIT
-    assert "refused: the rule would change 1 cornerstone case(s):" in text
+    assert "refused: the rule would change 1 cornerstone case:" in text
     assert "velocity > 0.02" in text.split("conditions for a rule giving push_left")[1]
     assert text.count("added rule fast: if velocity > 0.02 then push_left") == 2
     assert "undid rule fast" in text
@@ -90,7 +90,7 @@ def test_an_error_shows_a_caret_and_the_prompt_comes_back(rules_file):
                     + "quit" + ENTER)
     assert "  rule if velocty > 0 then push_left\n          ^\nerror: unknown feature " \
            "'velocty'; did you mean 'velocity'?" in text
-    assert "1 cornerstone case(s):" in text
+    assert "1 cornerstone case:" in text
 
 
 def test_ctrl_c_once_warns_and_a_second_in_a_row_quits(rules_file):
@@ -108,7 +108,7 @@ def test_after_a_ctrl_c_pause_one_more_ctrl_c_quits(rules_file):
 
 def test_end_of_input_quits(rules_file):
     outcome, text = drive(Session.open(rules_file), CTRL_D)
-    assert outcome.kind == QUIT and "0 change(s) this session, all saved" in text
+    assert outcome.kind == QUIT and "0 changes this session, all saved" in text
 
 
 def test_the_plain_reader_serves_pipes(rules_file):

@@ -66,7 +66,7 @@ def test_a_terminal_session_adds_refuses_accepts_undoes_saves_and_reloads(tmp_pa
     child.send("rule if veloc\t> 0 then push_l\t\r")   # tab completion of a feature, an action
     child.expect_exact(PROMPT)
     refused = child.before
-    assert "refused: the rule would change 1 cornerstone case(s):" in refused
+    assert "refused: the rule would change 1 cornerstone case:" in refused
     assert "cornerstone of left_slope { position: -0.7, velocity: 0.01 }" in refused
     text = say(child, "rule fast: if velocity > 0.02 then push_left")
     assert "added rule fast: if velocity > 0.02 then push_left" in text
@@ -142,7 +142,7 @@ def test_ctrl_c_twice_at_the_prompt_quits_and_keeps_the_changes(tmp_path):
     child.expect_exact(PROMPT)
     time.sleep(0.5)  # let the prompt take the terminal back before the second Ctrl-C
     child.sendcontrol("c")
-    child.expect_exact("1 change(s) this session, all saved")
+    child.expect_exact("1 change this session, all saved")
     child.expect(pexpect.EOF)
     child.close()
     assert child.exitstatus == 0
@@ -162,6 +162,19 @@ def test_repl_takes_a_reset_state_of_the_environment(tmp_path):
     child.expect(pexpect.EOF)
     kb = rdr_advice.load(path)
     assert kb.env == "rdr_advice/MountainCar-v0" and len(kb.rules) == 1
+
+
+def test_repl_on_a_rule_file_in_a_missing_folder_names_the_folder_not_a_temporary_file(
+        tmp_path, capsys):
+    from rdr_advice.cli import main
+
+    target = tmp_path / "missing" / "dir" / "x.rdr"
+    code = main(["repl", "--rules", str(target), "--env", "rdr_advice/MountainCar-v0",
+                 "--history", "none"])
+    error = capsys.readouterr().err
+    assert code == 2
+    assert f"there is no folder {str(target.parent)!r}" in error
+    assert ".tmp" not in error and not (tmp_path / "missing").exists()
 
 
 # -- rdr-advice train --interactive ----------------------------------------------------------
@@ -185,7 +198,7 @@ def test_interactive_training_pauses_takes_rules_and_trains_to_the_end(tmp_path)
     assert "paused: first state of the episode that no rule covers" in child.before
     say(child, "rule right: if velocity > 0 then push_right")
     child.sendline("continue")
-    child.expect_exact("2 interaction(s) in 2 pause(s)")
+    child.expect_exact("2 interactions in 2 pauses")
     child.expect(pexpect.EOF)
     child.close()
     assert child.exitstatus == 0
@@ -205,9 +218,12 @@ def test_ctrl_c_pauses_training_at_once_and_quit_stops_it(tmp_path):
     assert "added rule left" in say(child, "rule left: if true then push_left")
     child.sendline("quit")
     child.expect_exact("training stopped by the trainer at episode")
+    shown = child.before
     child.expect(pexpect.EOF)
+    shown += child.before
     child.close()
     assert child.exitstatus == 0
+    assert shown.count("1 rule, 1 change this session, all saved") == 1  # the summary, once
     assert [r.name for r in rdr_advice.load(path).rules] == ["left"]
     # the episodes that finished before the stop are written as after a whole run
     config = json.loads((out / "config.json").read_text())

@@ -66,7 +66,7 @@ def test_a_conflicting_rule_is_refused_then_accepted_with_a_narrower_condition(s
     before = rules_file.read_text()
     reply = session.execute("rule if velocity > 0 then push_left")
     assert reply.error
-    assert "refused: the rule would change 1 cornerstone case(s)" in reply.text
+    assert "refused: the rule would change 1 cornerstone case" in reply.text
     assert "cornerstone of left_slope { position: -0.7, velocity: 0.01, blocked: false }: " \
            "push_right -> push_left" in reply.text
     assert "exempt left_slope" in reply.text
@@ -83,7 +83,7 @@ def test_exempt_accepts_the_refused_rule_and_moves_the_cornerstone(session, rule
     assert session.execute("rule r2: if velocity > 0 then push_left").error
     reply = session.execute("exempt left_slope")
     assert not reply.error, reply.text
-    assert "1 exempted cornerstone case(s) of left_slope now belong to r2" in reply.text
+    assert "1 exempted cornerstone case of left_slope now belongs to r2" in reply.text
     kb = rdr_advice.load(rules_file)
     assert kb.rule("left_slope").cases == []
     assert state(-0.7, 0.01) in kb.rule("r2").cases
@@ -182,7 +182,7 @@ def test_show_lists_the_features_the_intent_and_the_difference_list(session):
 def test_suggest_ranks_conditions_that_exclude_the_conflicting_cornerstones(session):
     text = session.execute("suggest push_left").text
     lines = text.splitlines()
-    assert "1 cornerstone case(s) conflict" in lines[0]
+    assert "1 cornerstone case conflict" in lines[0]
     assert "velocity > 0.02" in lines[1] and "excludes left_slope; 0 left" in lines[1]
     session.execute("rule if velocity > 0 then push_left")  # refused: suggest reuses its action
     assert session.execute("suggest").text == text
@@ -190,7 +190,7 @@ def test_suggest_ranks_conditions_that_exclude_the_conflicting_cornerstones(sess
 
 def test_cases_lists_the_cornerstones(session):
     text = session.execute("cases").text
-    assert text.splitlines() == ["1 cornerstone case(s):",
+    assert text.splitlines() == ["1 cornerstone case:",
                                  "   1. left_slope -> push_right  { position: -0.7, "
                                  "velocity: 0.01, blocked: false }"]
 
@@ -274,3 +274,114 @@ def test_after_any_commands_the_file_loads_as_the_session_knowledge_base(tmp_pat
         s.execute(line)
         assert rdr_advice.load(path) == s.kb
         assert s.kb.cornerstone_errors() == []
+
+
+# -- regressions of issue 14 -------------------------------------------------------------------
+def test_suggest_after_a_refusal_proposes_the_refused_rule_with_its_exemption(session):
+    session.set_case(state(-0.7, 0.01))  # the cornerstone's own values: no condition separates
+    assert session.execute("rule r: if velocity > 0 then push_left").error
+    text = session.execute("suggest").text
+    assert "accept the change with `rule r: if velocity > 0.0 then push_left exempt " \
+           "left_slope`" in text
+    assert "if true" not in text
+    assert "the conflicting cornerstone case, which has the same values" in text
+
+
+def test_suggest_without_a_refused_rule_proposes_a_rule_on_true(session):
+    session.set_case(state(-0.7, 0.01))
+    text = session.execute("suggest push_left").text
+    assert "`rule if true then push_left exempt left_slope`" in text
+
+
+def test_cases_lists_a_moved_cornerstone_once_when_it_is_the_new_rules_own_case(session,
+                                                                                 rules_file):
+    session.set_case(state(-0.7, 0.01))
+    assert session.execute("rule r: if velocity > 0 then push_left").error
+    assert not session.execute("exempt left_slope").error
+    lines = session.execute("cases").text.splitlines()
+    assert lines == ["1 cornerstone case:",
+                     "   1. r -> push_left  { position: -0.7, velocity: 0.01, blocked: false }"]
+    assert rdr_advice.load(rules_file).rule("r").cases == [state(-0.7, 0.01)]
+    session.execute("undo")
+    assert rdr_advice.load(rules_file).rule("left_slope").cases == [state(-0.7, 0.01)]
+
+
+def test_the_closing_summary_is_given_once(session):
+    session.execute("rule if velocity > 0.02 then push_left")
+    reply = session.execute("quit")
+    assert reply.text.endswith("valley.rdr: 2 rules, 1 change this session, all saved")
+    assert session.closing_summary() == ""
+    assert session.farewell() == reply.text  # the text itself stays available
+
+
+@pytest.mark.parametrize("line, expected", [
+    ("save", "(1 rule, 1 cornerstone case)"),
+    ("cases", "1 cornerstone case:"),
+    ("quit", "1 rule, 0 changes this session"),
+    ("rule if velocity > 0 then push_left", "would change 1 cornerstone case:"),
+])
+def test_counts_are_worded_in_the_singular_for_one(session, line, expected):
+    assert expected in session.execute(line).text
+
+
+def test_a_duplicate_rule_name_is_shown_under_the_name(session):
+    session.execute("rule fast: if velocity > 0.02 then push_left")
+    session.set_case(state(-0.2, 0.0))
+    line = "rule fast: if position > -0.3 then push_left"
+    text = session.execute(line).text
+    assert text.splitlines()[1] == "  " + " " * line.index("fast") + "^"
+    assert "a rule named 'fast' exists already" in text
+
+
+def test_a_kill_between_the_journal_entry_and_the_file_is_recorded_on_reopening(
+        session, rules_file, monkeypatch):
+    from rdr_advice import store
+    from rdr_advice import session as session_module
+
+    def killed(path, text):
+        raise KeyboardInterrupt  # stands for the kill: nothing after it runs
+
+    monkeypatch.setattr(session_module, "atomic_write_text", killed, raising=False)
+    monkeypatch.setattr(store, "atomic_write_text", killed)
+    with pytest.raises(KeyboardInterrupt):
+        session.execute("rule lost: if velocity > 0.02 then push_left")
+    monkeypatch.undo()
+    assert [e["rule"] for e in journal(rules_file)] == ["lost"]
+    again = Session.open(rules_file)
+    assert [r.name for r in again.kb.rules] == ["left_slope"]
+    entry = journal(rules_file)[-1]
+    assert entry["op"] == "recover" and entry["found"] == "unsaved"
+    assert entry["unsaved"] == "lost"
+    Session.open(rules_file)  # journal and file agree now: nothing more is recorded
+    assert len(journal(rules_file)) == 2
+
+
+def test_a_file_edited_outside_the_trainer_is_recorded_on_reopening(session, rules_file):
+    session.execute("rule fast: if velocity > 0.02 then push_left")
+    rules_file.write_text(VALLEY + "# edited by hand\n")
+    Session.open(rules_file)
+    entry = journal(rules_file)[-1]
+    assert entry["op"] == "recover" and entry["found"] == "edited" and entry["rules"] == 1
+
+
+def test_a_torn_journal_line_is_skipped_with_a_warning_and_the_next_entry_is_readable(
+        session, rules_file):
+    session.execute("rule fast: if velocity > 0.02 then push_left")
+    with open(str(rules_file) + ".journal", "a", encoding="utf-8") as handle:
+        handle.write('{"op": "add", "rule": "r')  # torn by a kill mid-write
+    again = Session.open(rules_file)
+    reply = again.execute("save")
+    assert "skipped a journal line that is not a JSON object" in reply.text
+    lines = open(str(rules_file) + ".journal", encoding="utf-8").read().splitlines()
+    assert json.loads(lines[-1])["op"] == "save"
+
+
+def test_a_rule_file_in_a_missing_folder_is_refused_without_naming_a_temporary_file(tmp_path):
+    schema = rdr_advice.loads(VALLEY).schema
+    target = tmp_path / "missing" / "dir" / "x.rdr"
+    with pytest.raises(rdr_advice.ConfigError) as caught:
+        Session.open(target, schema=schema)
+    assert str(caught.value) == (f"cannot create rule file {str(target)!r}: there is no folder "
+                                 f"{str(target.parent)!r}; create it first or choose another "
+                                 "path")
+    assert not (tmp_path / "missing").exists()

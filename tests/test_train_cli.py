@@ -22,7 +22,7 @@ def test_train_writes_episodes_interactions_and_config(tmp_path, capsys):
                  "--runs", "2", "--out", str(out), "--no-progress"])
     assert code == 0
     summary = capsys.readouterr().out
-    assert summary.startswith("trained rule-half on rdr_advice/MountainCar-v0: 2 run(s) x 2")
+    assert summary.startswith("trained rule-half on rdr_advice/MountainCar-v0: 2 runs x 2")
     with open(out / "episodes.csv", encoding="utf-8") as handle:
         rows = list(csv.DictReader(handle))
     assert [(r["run"], r["episode"]) for r in rows] == [("0", "0"), ("0", "1"), ("1", "0"),

@@ -41,6 +41,7 @@ import numpy as np
 
 from ..checks import positive_int
 from ..errors import ConfigError
+from ..wording import counted
 from .states import States
 
 __all__ = [
@@ -144,8 +145,9 @@ class AdviceModel(ABC):
     # -- helpers for subclasses -----------------------------------------------------------
     def _check_batch(self, states: States) -> None:
         if states.n != self.n_runs:
-            raise ConfigError(f"{type(self).__name__} holds {self.n_runs} run(s) but the batch "
-                              f"has {states.n} row(s); row i of a batch belongs to run i")
+            raise ConfigError(f"{type(self).__name__} holds {counted(self.n_runs, 'run')} but "
+                              f"the batch has {counted(states.n, 'row')}; row i of a batch "
+                              "belongs to run i")
 
     def _need_actions(self, actions) -> np.ndarray:
         if self.advice_type == EVALUATIVE:

@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from ..wording import counted
+
 __all__ = ["add_parser", "run"]
 
 
@@ -71,10 +73,12 @@ def _share(value: float, error: float | None) -> str:
 
 def _table(kb, result, file: str) -> str:
     errors = result.standard_errors
-    how = "exact" if result.exact else f"sampled, {result.samples} states, seed {result.seed}"
+    how = ("exact" if result.exact
+           else f"sampled, {counted(result.samples, 'state')}, seed {result.seed}")
     label = f"knowledge base {kb.name!r}" if kb.name else "knowledge base"
-    lines = [f"{file}: coverage ({how}) of {label}: {len(kb.rules)} rules, "
-             f"{len(kb.schema.features)} features, {len(kb.schema.actions)} actions", ""]
+    lines = [f"{file}: coverage ({how}) of {label}: {counted(len(kb.rules), 'rule')}, "
+             f"{counted(len(kb.schema.features), 'feature')}, "
+             f"{counted(len(kb.schema.actions), 'action')}", ""]
     rows = []
 
     def walk(rules, depth):

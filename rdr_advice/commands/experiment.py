@@ -6,6 +6,8 @@ import argparse
 import os
 from pathlib import Path
 
+from ..wording import counted
+
 __all__ = ["add_parser"]
 
 
@@ -52,8 +54,8 @@ def run(args: argparse.Namespace) -> int:
     summary = reproduce(config, plots=not args.no_plots)
     agents = summary["agents"]
     setup = summary.get("config", {}).get("name", "paper")
-    print(f"{args.name} ({setup} configuration): {len(agents)} agents x {summary['runs']} runs "
-          f"x {summary['episodes']} episodes -> {out}")
+    print(f"{args.name} ({setup} configuration): {counted(len(agents), 'agent')} x "
+          f"{counted(summary['runs'], 'run')} x {counted(summary['episodes'], 'episode')} -> {out}")
     for key, a in agents.items():
         print(f"  {key:>14}: {a['interactions']:>12,.1f} interactions/run "
               f"({100 * a['interaction_rate']:.3f}% of steps), last episode "

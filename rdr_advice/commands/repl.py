@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..wording import counted
+
 __all__ = ["add_parser", "run", "add_session_arguments", "add_interactive_arguments",
            "pause_config", "run_interactive_training"]
 
@@ -79,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
                                                            if args.seed is not None else "")))
     repl = Repl(session, history=history_argument(args.history))
     kb = session.kb
-    banner = [f"{args.rules}: {len(kb.rules)} rules, {len(kb.cornerstones())} cornerstone cases; "
+    banner = [f"{args.rules}: {counted(len(kb.rules), 'rule')}, "
+              f"{counted(len(kb.cornerstones()), 'cornerstone case')}; "
               f"features {', '.join(kb.schema.names)}; actions {', '.join(kb.schema.actions)}",
               "type help for the commands; every accepted change is saved at once"]
     if session.case is not None:
@@ -234,8 +237,8 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
                              advice_type="informative", log_interactions=True)
     try:
         human.start()  # Ctrl-C pauses from here on
-        print(f"training {args.agent} on {env_id} for {args.episodes} episode(s) with you as "
-              f"its user; rules in {rules}. Ctrl-C pauses; at the prompt, help lists the "
+        print(f"training {args.agent} on {env_id} for {counted(args.episodes, 'episode')} with "
+              f"you as its user; rules in {rules}. Ctrl-C pauses; at the prompt, help lists the "
               "commands.")
         sys.stdout.flush()
         result = agent.train(args.episodes)
@@ -246,14 +249,21 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
         result = getattr(stop, "result", None)  # the episodes that finished before the stop
         if result is not None:
             _report_training(args, spec, env_id, rules, result, human, stopped=True)
-        print(session.farewell())
+        _print_summary(session)
         return 0
     finally:
         human.close()
         env.close()
     _report_training(args, spec, env_id, rules, result, human, stopped=False)
-    print(session.farewell())
+    _print_summary(session)
     return 0
+
+
+def _print_summary(session) -> None:
+    """The session's closing line, unless the prompt showed it already (at ``quit``)."""
+    summary = session.closing_summary()
+    if summary:
+        print(summary)
 
 
 def _report_training(args, spec, env_id, rules, result, human, *, stopped: bool) -> None:
@@ -263,10 +273,10 @@ def _report_training(args, spec, env_id, rules, result, human, *, stopped: bool)
 
     done = int(result.episodes_done[0]) if result.episodes_done is not None else result.steps.shape[1]
     steps = ", ".join(str(int(n)) for n in result.steps[0][:done])
-    print(f"{'finished' if stopped else 'trained'} {args.agent} on {env_id}: {done} episode(s)"
-          f"{' of ' + steps + ' steps' if done else ''}; "
-          f"{int(result.interactions[0][:done].sum())} interaction(s) in "
-          f"{human.pauses_taken} pause(s)")
+    print(f"{'finished' if stopped else 'trained'} {args.agent} on {env_id}: "
+          f"{counted(done, 'episode')}{' of ' + steps + ' steps' if done else ''}; "
+          f"{counted(int(result.interactions[0][:done].sum()), 'interaction')} in "
+          f"{counted(human.pauses_taken, 'pause')}")
     out = getattr(args, "out", None)
     if not out:
         return

@@ -7,6 +7,7 @@ import json
 import sys
 
 from ..errors import RuleError
+from ..wording import counted
 
 __all__ = ["add_parser", "parse_state"]
 
@@ -57,9 +58,10 @@ def run_check(args: argparse.Namespace) -> int:
     depth = max((_depth(r, kb) for r in kb.top_rules), default=0)
     cases = len(kb.cornerstones())
     label = f"knowledge base {kb.name!r}" if kb.name else "knowledge base"
-    print(f"{args.file}: ok: {label}, {len(kb.rules)} rules (depth {depth}), {cases} cornerstone "
-          f"cases, {len(kb.schema.features)} features, {len(kb.schema.actions)} actions, "
-          f"{len(kb.warnings) + len(findings)} warnings")
+    print(f"{args.file}: ok: {label}, {counted(len(kb.rules), 'rule')} (depth {depth}), "
+          f"{counted(cases, 'cornerstone case')}, {counted(len(kb.schema.features), 'feature')}, "
+          f"{counted(len(kb.schema.actions), 'action')}, "
+          f"{counted(len(kb.warnings) + len(findings), 'warning')}")
     return 0
 
 

@@ -38,6 +38,7 @@ __all__ = ["add_parser", "run"]
 
 TABULAR_ENVS = ("rdr_advice/MountainCar-v0", "rdr_advice/SelfDrivingCar-v0")
 ROBOT_ENV = "rdr_advice/DomesticRobot-v0"
+from ..wording import counted
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -178,9 +179,10 @@ def run(args: argparse.Namespace) -> int:
     mean_reward = float(result.rewards[:, -tail:].mean())
     interactions = int(result.interactions.sum())
     name = args.agent
-    print(f"trained {name} on {args.env}: {runs} run(s) x {episodes} episode(s), "
-          f"{result.total_steps} steps; last {tail} episode(s): {mean_steps:.1f} steps, "
-          f"reward {mean_reward:.1f}; {interactions} interaction(s)"
+    print(f"trained {name} on {args.env}: {counted(runs, 'run')} x {counted(episodes, 'episode')}, "
+          f"{counted(result.total_steps, 'step')}; last {counted(tail, 'episode')}: "
+          f"{mean_steps:.1f} steps, reward {mean_reward:.1f}; "
+          f"{counted(interactions, 'interaction')}"
           + (f"; wrote {args.out}" if args.out else ""))
     if args.out:
         _write(args, spec, result, episodes, runs, accuracy, availability, stopped=False)

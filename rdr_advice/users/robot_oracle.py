@@ -78,6 +78,7 @@ import numpy as np
 
 from ..advice.states import States
 from ..errors import ConfigError
+from ..wording import counted
 from .simulated import Oracle
 
 __all__ = ["PlannerConfig", "RobotMap", "RobotPlanner", "ReflexPlanner", "RobotOracle",
@@ -621,8 +622,8 @@ class RobotOracle(Oracle):
 
     def actions(self, states: States) -> np.ndarray:
         if states.n != len(self.envs):
-            raise ConfigError(f"the robot oracle holds {len(self.envs)} environment(s) but the "
-                              f"batch has {states.n} row(s)")
+            raise ConfigError(f"the robot oracle holds {counted(len(self.envs), 'environment')} "
+                              f"but the batch has {counted(states.n, 'row')}")
         out = np.empty(states.n, dtype=np.int64)
         for i, env in enumerate(self.envs):
             planner = self.planner(i)
