@@ -1039,12 +1039,13 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
                 ppr: PPRConfig | None = None, accuracy: float | None = None,
                 availability: float | None = None, rules_path=None,
                 log_interactions: bool = False, progress=False,
-                greedy_every: int | None = None) -> TrainingResult:
+                greedy_every: int | None = None, save_dir=None) -> TrainingResult:
     """Train runs of a robot agent one after the other (``runs``: R or the run ids) and gather
     them into one :class:`~agents.tabular.TrainingResult` (rows in run order), as
     ``rdr-advice train --env rdr_advice/DomesticRobot-v0`` does. ``ppr``, ``accuracy`` and
     ``availability`` override the config's; ``rules_path`` is refused (the robot's user is the
-    planner, not a rule base)."""
+    planner, not a rule base). ``save_dir``: after each run, its checkpoint
+    (:meth:`DQNAgent.save`) goes to ``save_dir/run-R.pt`` (:func:`agents.saving.dqn_checkpoint`)."""
     if rules_path is not None:
         raise ConfigError("--rules does not apply to the domestic robot: its user is the "
                           "planner on the known map")
@@ -1073,6 +1074,10 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
             try:
                 parts.append(agent.train(episodes, progress=progress,
                                          greedy_every=greedy_every))
+                if save_dir is not None:
+                    from .saving import dqn_checkpoint
+
+                    agent.save(dqn_checkpoint(save_dir, run))
             finally:
                 agent.close()
     except KeyboardInterrupt as stop:

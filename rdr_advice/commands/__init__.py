@@ -16,4 +16,6 @@ COMMANDS = {
     "repl": "repl",
     "train": "train",
     "experiment": "experiment",
+    "induce": "induce",
+    "distil": "distil",
 }

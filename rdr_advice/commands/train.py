@@ -4,6 +4,7 @@
                      --episodes N --seed S [--rules FILE] [--out DIR] [--runs R]
                      [--accuracy A] [--availability P] [--ppr SCHEDULE] [--psi PSI]
                      [--progress | --no-progress] [--no-interaction-log]
+                     [--save-agent DIR]
 
 ``--agent`` is a kind (``uql``, ``non-persistent``, ``persistent``, ``no-ppr``, ``rule``,
 ``bpa``, ``broad``) or one of the paper's short names (``pi-r``, ``npe-o``, ``state-half``,
@@ -23,6 +24,10 @@ then says ``"stopped": true`` and each run's ``"episodes_done"``).
 On ``rdr_advice/DomesticRobot-v0`` the agent is the DQN of :mod:`agents.dqn` (``uql`` is the
 unassisted DQN; ``non-persistent`` and ``bpa`` take the planner user), its runs trained one
 after the other; ``config.json``'s ``q_learning`` then holds the DQN's parameters.
+
+``--save-agent DIR`` saves the trained agent for ``rdr-advice distil``: ``agent.json`` (env,
+agent, spec, seed, runs, episodes, config) and the Q-tables (``q.npz``) or one DQN checkpoint
+per run (``run-R.pt``); see :mod:`agents.saving`.
 """
 
 from __future__ import annotations
@@ -76,6 +81,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     bar.add_argument("--no-progress", dest="progress", action="store_false")
     parser.add_argument("--no-interaction-log", dest="interaction_log", action="store_false",
                         help="do not keep the interaction log (saves memory on long runs)")
+    parser.add_argument("--save-agent", metavar="DIR",
+                        help="save the trained agent (Q-tables or DQN checkpoints) for distil")
     from .repl import add_interactive_arguments  # --interactive and its pause flags
 
     add_interactive_arguments(parser)
@@ -140,6 +147,9 @@ def run(args: argparse.Namespace) -> int:
     if given and not args.interactive:
         raise ConfigError(f"{', '.join(given)} only apply with --interactive (a person at the "
                           "rdr> prompt); add --interactive or drop them")
+    if args.interactive and args.save_agent:
+        raise ConfigError("--save-agent applies to training with a simulated user; drop it "
+                          "or --interactive")
     if args.interactive:  # a person at the rdr> prompt is the user (see commands/repl.py)
         from .repl import run_interactive_training
 
@@ -155,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
             result = train_robot(spec, seed=args.seed, runs=runs, episodes=episodes,
                                  ppr=ppr, accuracy=accuracy,
                                  availability=availability, rules_path=args.rules,
-                                 log_interactions=args.interaction_log, progress=progress)
+                                 log_interactions=args.interaction_log, progress=progress,
+                                 save_dir=args.save_agent)
         else:
             from agents.factory import build_tabular_agent  # heavy: environments, scikit-learn
 
@@ -186,7 +197,24 @@ def run(args: argparse.Namespace) -> int:
           + (f"; wrote {args.out}" if args.out else ""))
     if args.out:
         _write(args, spec, result, episodes, runs, accuracy, availability, stopped=False)
+    if args.save_agent:
+        _save_agent(args, spec, result, episodes)
     return 0
+
+
+def _save_agent(args, spec, result, episodes: int) -> None:
+    """The trained agent into ``args.save_agent`` (:mod:`agents.saving`); the DQN's
+    checkpoints were written by ``train_robot`` already."""
+    from agents.saving import save_description, save_q_tables
+
+    kind = "dqn" if args.env == ROBOT_ENV else "q-table"
+    if kind == "q-table":
+        save_q_tables(args.save_agent, result.q, result.runs)
+    save_description(args.save_agent, kind=kind, env=args.env, agent=args.agent,
+                     spec={"kind": spec.kind, "user": spec.user, "advice": spec.advice},
+                     seed=args.seed, runs=result.runs, episodes=episodes,
+                     config=result.info["config"])
+    print(f"saved the agent to {args.save_agent}")
 
 
 def write_training_outputs(out, result, config: dict) -> None:

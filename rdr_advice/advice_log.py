@@ -1,0 +1,166 @@
+"""Reading a training's interaction log (``interactions.jsonl``) as rows for :mod:`.induce`.
+
+``rdr-advice train --out DIR`` writes one JSON object per line and interaction (see
+:meth:`agents.tabular.TrainingResult.write_jsonl`)::
+
+    {"advice": "push_left", "episode": 0, "intended": "push_right", "run": 0,
+     "source": "state", "state": {"position": -0.486, "velocity": 0.0}, "step": 0}
+
+:func:`read_interactions` keeps ``state`` (a case of the schema) and ``advice`` (an action
+name) of each line, with the line's number. Bad input is a :class:`~rdr_advice.RuleError` at
+its place (``PATH:LINE:COL: error: ...``): a line that is not JSON (at the column the JSON
+parser names), not UTF-8 or longer than :data:`MAX_LINE_BYTES`, a record without ``state`` or
+``advice``, an unknown or missing feature or a value of the wrong type (at the feature's key,
+with a suggestion for a misspelt name), an unknown action (at the value), evaluative advice (a
+number: there is no action to learn); a log without any interaction is an error at the file
+(``PATH: error: ...``). Ranges are not checked (values from an environment may lie a float32
+rounding outside their feature's range). Blank lines are skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from .errors import RuleError
+from .schema import FeatureSchema
+
+__all__ = ["AdviceLog", "read_interactions", "MAX_LINE_BYTES"]
+
+#: the longest line of a log that is read (a record is a few hundred bytes)
+MAX_LINE_BYTES = 1 << 20
+
+
+@dataclass(frozen=True)
+class AdviceLog:
+    """The rows of an interaction log: ``rows`` (cases), ``actions`` (advised action names)
+    and ``lines`` (the 1-based line of each row), from the file ``path``."""
+
+    path: str
+    rows: tuple[dict, ...]
+    actions: tuple[str, ...]
+    lines: tuple[int, ...]
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+
+def read_interactions(path: str | os.PathLike, schema: FeatureSchema, *,
+                      runs: Iterable[int] | None = None) -> AdviceLog:
+    """The informative advice logged in ``path`` (see the module docstring), over ``schema``.
+
+    ``runs`` keeps only the records of those runs (``None``: all). Raises :class:`RuleError`
+    at the place of bad input and :class:`OSError` when the file cannot be read.
+    """
+    name = os.fspath(path)
+    wanted = None if runs is None else {int(r) for r in runs}
+    rows, actions, lines = [], [], []
+    with open(name, "rb") as handle:
+        for number, raw in enumerate(_lines(handle, name), start=1):
+            text = _decode(raw, name, number)
+            if not text.strip():
+                continue
+            record = _record(text, name, number)
+            if wanted is not None and record.get("run") not in wanted:
+                continue
+            case, action = _row(record, text, schema, name, number)
+            rows.append(case)
+            actions.append(action)
+            lines.append(number)
+    if not rows:
+        which = "" if wanted is None else f" of run(s) {', '.join(map(str, sorted(wanted)))}"
+        raise RuleError(f"no interactions{which} in the log: nothing to learn rules from (train "
+                        "with an assisted agent and --out, and keep the interaction log)",
+                        path=name)
+    return AdviceLog(name, tuple(rows), tuple(actions), tuple(lines))
+
+
+def _lines(handle, name: str):
+    number = 0
+    while True:
+        raw = handle.readline(MAX_LINE_BYTES + 1)
+        if not raw:
+            return
+        number += 1
+        if len(raw) > MAX_LINE_BYTES and not raw.endswith(b"\n"):
+            raise RuleError(f"line longer than the limit of {MAX_LINE_BYTES:,} bytes; is this "
+                            "an interaction log?", path=name, line=number,
+                            column=MAX_LINE_BYTES + 1)
+        yield raw
+
+
+def _decode(raw: bytes, name: str, number: int) -> str:
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        column = len(raw[:err.start].decode("utf-8", errors="replace")) + 1
+        raise RuleError(f"the line is not UTF-8 text ({err.reason} at byte {err.start})",
+                        path=name, line=number, column=column) from None
+
+
+def _record(text: str, name: str, number: int) -> dict:
+    line = text.rstrip("\r\n")
+    try:
+        record = json.loads(line)
+    except json.JSONDecodeError as err:
+        raise RuleError(f"not a JSON object: {err.msg}", path=name, line=number,
+                        column=err.pos + 1, source_line=line) from None
+    except RecursionError:
+        raise RuleError("not a JSON object: nested too deeply", path=name, line=number,
+                        column=1) from None
+    if not isinstance(record, dict):
+        raise RuleError(f"expected a JSON object (one interaction), got {type(record).__name__}",
+                        path=name, line=number, column=1, source_line=text.rstrip("\r\n"))
+    return record
+
+
+def _column(text: str, key: str, after: int = 0) -> int:
+    """The 1-based column of ``"key"`` in the line (1 when it is not found as such)."""
+    at = text.find(json.dumps(key), after)
+    return at + 1 if at >= 0 else 1
+
+
+def _row(record: dict, text: str, schema: FeatureSchema, name: str, number: int):
+    line = text.rstrip("\r\n")
+
+    def error(message: str, column: int, suggestion: str | None = None) -> RuleError:
+        return RuleError(message, path=name, line=number, column=column, source_line=line,
+                         suggestion=suggestion)
+
+    for key in ("state", "advice"):
+        if key not in record:
+            raise error(f"the interaction has no {key!r} (expected the records that train "
+                        "--out writes to interactions.jsonl)", 1)
+    state, advice = record["state"], record["advice"]
+    state_at = _column(text, "state")
+    if not isinstance(state, dict):
+        raise error(f"'state' must be an object of feature values, got "
+                    f"{type(state).__name__}", state_at)
+    if isinstance(advice, (int, float)) and not isinstance(advice, bool):
+        raise error("this is evaluative advice (a judgement, not an action); rules can be "
+                    "induced from informative advice only", _column(text, "advice"))
+    if not isinstance(advice, str):
+        raise error(f"'advice' must be an action name, got {advice!r}", _column(text, "advice"))
+    for key in state:
+        if key not in schema:
+            try:
+                schema.feature(key)
+            except RuleError as err:
+                raise error(err.message, _column(text, key, state_at), err.suggestion) from None
+    try:
+        case = schema.check(state, strict_range=False)
+    except RuleError as err:
+        missing = [f for f in schema.names if f not in state]
+        where = state_at if missing else next(
+            (_column(text, f, state_at) for f in schema.names if f"{f!r}" in err.message),
+            state_at)
+        raise error(err.message, where, err.suggestion) from None
+    if advice not in schema.actions:
+        try:
+            schema.action_index(advice)
+        except RuleError as err:
+            at = text.find(json.dumps(advice), _column(text, "advice"))
+            raise error(err.message, at + 1 if at >= 0 else 1, err.suggestion) from None
+    return case, advice
