@@ -2,10 +2,14 @@
 back to canonical text.
 
 The grammar is ``grammars/advice.lark`` (LALR), loaded once at run time from the installed
-``grammars`` package. Parsing never executes code from the text: the parse tree is turned into
-condition nodes and rules by an explicit walk, and every name, type and value is checked against
-the schema. Errors carry their position (``PATH:LINE:COL``); all semantic errors of a file are
-collected and raised together as :class:`RuleErrors`.
+``grammars`` package. It has three start symbols, each with its own parser: ``start`` (a rule
+file, :func:`parse`), ``condition`` (:func:`parse_condition`) and ``command`` (a line typed at
+the interactive trainer's prompt, :func:`parse_command_tree`; the session turns its tree into a
+typed command, reusing the rule and condition productions through :func:`build_condition`).
+Parsing never executes code from the text: the parse tree is turned into condition nodes and
+rules by an explicit walk, and every name, type and value is checked against the schema. Errors
+carry their position (``PATH:LINE:COL``) and say what was expected there; all semantic errors of
+a file are collected and raised together as :class:`RuleErrors`.
 """
 
 from __future__ import annotations
@@ -49,6 +53,8 @@ __all__ = [
     "RuleWarning",
     "parse",
     "parse_condition",
+    "parse_command_tree",
+    "build_condition",
     "format_kb",
     "format_case",
     "check_writable",
@@ -121,11 +127,24 @@ def _checked_token(token: Token) -> Token:
     return token
 
 
-def _lark(start: str) -> lark.Lark:
+def _lark(start: str, lexer: str = "basic", postlex=None) -> lark.Lark:
     grammar = resources.files("grammars").joinpath("advice.lark").read_text(encoding="utf-8")
-    return lark.Lark(grammar, parser="lalr", lexer="basic", propagate_positions=True,
-                     start=start, maybe_placeholders=False,
+    return lark.Lark(grammar, parser="lalr", lexer=lexer, propagate_positions=True,
+                     start=start, maybe_placeholders=False, postlex=postlex,
                      lexer_callbacks={name: _checked_token for name in _TOKEN_KINDS})
+
+
+class _WholeWords:
+    """The command parser's postlexer: it changes no token, but names the terminals that its
+    contextual lexer tries in every state (``always_accept``): names and the rule language's
+    reserved words. So a word is always read whole, and ``then`` stays a reserved word where
+    a condition is expected (``unexpected 'then'``); only the command words (``CMD_``
+    terminals) are words just where a command word may stand."""
+
+    always_accept = ("NAME", "IF", "THEN", "IN", "_AND", "_OR", "_NOT", "TRUE", "FALSE", "NONE")
+
+    def process(self, stream):
+        return stream
 
 
 @lru_cache(maxsize=1)
@@ -136,6 +155,12 @@ def _parser() -> lark.Lark:
 @lru_cache(maxsize=1)
 def _condition_parser() -> lark.Lark:
     return _lark("condition")
+
+
+@lru_cache(maxsize=1)
+def _command_parser() -> lark.Lark:
+    # contextual: a command word (CMD_ terminal) is one only where a command word may stand
+    return _lark("command", lexer="contextual", postlex=_WholeWords())
 
 
 _NESTING_NODES = frozenset({"or_expr", "and_expr", "negation"})
@@ -171,15 +196,20 @@ _TOKEN_NAMES = {
     "NAME": "a name", "SIGNED_NUMBER": "a number", "STRING": "a quoted string",
     "COMP_OP": "a comparison", "LBRACE": "'{'", "RBRACE": "'}'", "LSQB": "'['", "RSQB": "']'",
     "LPAR": "'('", "RPAR": "')'", "COMMA": "','", "COLON": "':'", "_OR": "'or'", "_AND": "'and'",
-    "_NOT": "'not'", "TRUE": "'true'", "FALSE": "'false'", "NONE": "'none'", "$END": "end of file",
+    "_NOT": "'not'", "TRUE": "'true'", "FALSE": "'false'", "NONE": "'none'", "EQUAL": "'='",
+    "$END": "end of file",
 }
 
 
-def _describe_expected(expected) -> str:
+def _describe_expected(expected, end: str = "end of file") -> str:
     names = []
     for name in sorted(expected):
-        if name in _TOKEN_NAMES:
+        if name == "$END":
+            names.append(end)
+        elif name in _TOKEN_NAMES:
             names.append(_TOKEN_NAMES[name])
+        elif name.startswith("CMD_"):  # a command word of the REPL grammar
+            names.append(f"'{name[4:].lower()}'")
         else:
             names.append(f"'{name.lower()}'")
     names = sorted(set(names))
@@ -188,7 +218,8 @@ def _describe_expected(expected) -> str:
     return ", ".join(names)
 
 
-def _syntax_error(exc: lark.exceptions.UnexpectedInput, text: str) -> RuleSyntaxError:
+def _syntax_error(exc: lark.exceptions.UnexpectedInput, text: str,
+                  end: str = "end of file") -> RuleSyntaxError:
     line = getattr(exc, "line", None)
     column = getattr(exc, "column", None)
     at_end = isinstance(exc, lark.exceptions.UnexpectedToken) and exc.token.type == "$END"
@@ -201,12 +232,16 @@ def _syntax_error(exc: lark.exceptions.UnexpectedInput, text: str) -> RuleSyntax
         message = f"unexpected character {char!r}"
     elif isinstance(exc, lark.exceptions.UnexpectedToken):
         token = exc.token
-        got = "end of file" if token.type == "$END" else repr(str(token))
+        got = end if token.type == "$END" else repr(str(token))
         if token.type == "NAME" and str(token) in RESERVED_WORDS:
             got += " (a reserved word)"
-        message = f"unexpected {got}; expected {_describe_expected(exc.expected)}"
+        expected = set(exc.expected)
+        parser = getattr(exc, "interactive_parser", None)
+        if parser is not None:  # the terminals the parser takes there, not all the lexer tried
+            expected &= parser.accepts()
+        message = f"unexpected {got}; expected {_describe_expected(expected or exc.expected, end)}"
     else:
-        message = "unexpected end of file"
+        message = f"unexpected {end}"
     return RuleSyntaxError(message, line=line, column=column)
 
 
@@ -774,7 +809,8 @@ def _raise(builder: _Builder, text: str):
     raise RuleErrors(errors)
 
 
-def _parse_tree(parser: lark.Lark, text, path: str, *, what: str) -> Tree:
+def _parse_tree(parser: lark.Lark, text, path: str, *, what: str,
+                end: str = "end of file") -> Tree:
     """``text`` parsed by ``parser`` and checked against the limits of :mod:`rdr_advice.limits`;
     every refusal is a :class:`RuleError` with ``path`` and the position."""
     if not isinstance(text, str):
@@ -785,7 +821,7 @@ def _parse_tree(parser: lark.Lark, text, path: str, *, what: str) -> Tree:
         if isinstance(tree, Tree):
             _check_nesting(tree)
     except lark.exceptions.UnexpectedInput as exc:
-        raise _syntax_error(exc, text).with_location(path=path, text=text) from None
+        raise _syntax_error(exc, text, end).with_location(path=path, text=text) from None
     except RuleError as err:  # a limit, raised by the lexer's callbacks or the checks above
         raise err.with_location(path=path, text=text) from None
     except RecursionError:  # pragma: no cover - the nesting limits keep the parser shallow
@@ -806,6 +842,29 @@ def parse_condition(text: str, schema: FeatureSchema, *, path: str | None = None
     if builder.errors:
         _raise(builder, text)
     return cond
+def parse_command_tree(line: str, *, path: str = "<command>") -> Tree:
+    """The parse tree of one REPL command ``line`` (start symbol ``command``; an empty or
+    comment-only line gives a ``command`` tree with no children).
+
+    Only the syntax and the limits of :mod:`rdr_advice.limits` are checked here; names are
+    checked by whoever walks the tree (:mod:`rdr_advice.session.commands`). Raises
+    :class:`RuleSyntaxError` with line 1, the column and what was expected there (the end of
+    the line is called ``end of line``).
+    """
+    return _parse_tree(_command_parser(), line, path, what="a command", end="end of line")
+
+
+def build_condition(tree, schema: FeatureSchema, *, path: str, text: str) -> Condition:
+    """The :class:`Condition` of a ``condition`` subtree of a parse (a rule command's), its
+    names and values checked against ``schema``. Raises :class:`RuleError` (or
+    :class:`RuleErrors`) positioned in ``text``, the text that was parsed."""
+    builder = _Builder(path, schema)
+    cond = builder.condition(tree)
+    if builder.errors:
+        _raise(builder, text)
+    return cond
+
+
 
 
 def format_case(case: Mapping) -> str:

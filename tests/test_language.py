@@ -264,3 +264,15 @@ def test_fmt_keeps_comments_above_rules_and_at_the_top():
     assert "    # inner\n    rule b: if mode == park then none\n" in out
     assert rdr_advice.loads(out).dumps() == out
     assert rdr_advice.loads(out) == rdr_advice.loads(text.replace("# why a exists", ""))
+
+
+def test_the_command_start_symbol_reuses_the_rule_productions_without_reserving_its_words():
+    from rdr_advice.language import parse_command_tree
+
+    tree = parse_command_tree("rule r: if x < 0.5 and not b then a exempt all")
+    assert tree.children[0].data == "rule_cmd"
+    assert [t.data for t in tree.children[0].children[2].iter_subtrees_topdown()][:1] == [
+        "and_expr"]
+    kb = rdr_advice.loads("features {\n  show: bool\n  state: float in [0, 1]\n}\n"
+                          "actions { save, exempt }\nrule all: if show then exempt\n")
+    assert [r.name for r in kb.rules] == ["all"]

@@ -40,6 +40,8 @@ def test_wheel_in_a_fresh_venv_loads_the_grammar(tmp_path):
         import rdr_advice, grammars
         assert rdr_advice.__file__.startswith({fresh_site!r}), rdr_advice.__file__
         kb = rdr_advice.loads('features {{ x: bool }}\\nactions {{ a }}\\nrule r: if x then a\\n')
+        from rdr_advice.language import parse_command_tree  # the REPL's start symbol
+        assert parse_command_tree('rule if x then a').children[0].data == 'rule_cmd'
         print(kb.classify({{'x': True}}).action, grammars.__file__.startswith({fresh_site!r}))
     """)
     out = subprocess.run([str(fresh_python), "-c", code], capture_output=True, text=True, cwd=tmp_path)

@@ -91,6 +91,9 @@ def test_an_error_shows_a_caret_under_the_column_and_the_session_goes_on(tmp_pat
     text = say(child, line)
     assert f"  {line}\n  {' ' * line.index('push_lft')}^\nerror: unknown action" in text
     assert "did you mean 'push_left'?" in text
+    line = "rule x: if velocity > 0 and then push_right"  # issue 14: said `unexpected end of file`
+    text = say(child, line)
+    assert f"  {line}\n  {' ' * line.index('then')}^\nerror: unexpected 'then'; expected '('" in text
     assert "position  -0.8" in say(child, "show")
     child.sendline("quit")
     child.expect(pexpect.EOF)

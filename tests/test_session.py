@@ -129,9 +129,12 @@ def test_save_writes_the_file_and_a_reload_gives_the_same_knowledge_base(session
      "unknown feature 'velocty'; did you mean 'velocity'?"),
     ("rule if velocity > 0 then push_lef", 27, "unknown action 'push_lef'"),
     ("rule if velocity < 0 then push_left", 9, "is false for the case"),
-    ("rule if velocity > then push_left", 20, "unexpected end"),
-    ("rule if velocity > 0 push_left", 31, "missing `then ACTION`"),
-    ("rule velocity > 0 then push_left", 6, "a rule reads: rule [NAME:] if CONDITION then"),
+    ("rule if velocity > then push_left", 20,
+     "unexpected 'then'; expected 'false', 'true', a name, a number (usage: rule"),
+    ("rule if velocity > 0 push_left", 22,
+     "unexpected 'push_left'; expected 'and', 'or', 'then', a comparison (usage: rule"),
+    ("rule velocity > 0 then push_left", 15,
+     "unexpected '>'; expected ':' (usage: rule [NAME:] if CONDITION then ACTION"),
     ("rule if position < -0.5 then push_right", 9, "already gets push_right"),
     ("rule if velocity > 0 then push_left exempt nobody", 44, "no rule named 'nobody'"),
     ("rulez if x then y", 1, "unknown command 'rulez'; did you mean 'rule'?"),
@@ -336,12 +339,10 @@ def test_a_duplicate_rule_name_is_shown_under_the_name(session):
 def test_a_kill_between_the_journal_entry_and_the_file_is_recorded_on_reopening(
         session, rules_file, monkeypatch):
     from rdr_advice import store
-    from rdr_advice import session as session_module
 
     def killed(path, text):
         raise KeyboardInterrupt  # stands for the kill: nothing after it runs
 
-    monkeypatch.setattr(session_module, "atomic_write_text", killed, raising=False)
     monkeypatch.setattr(store, "atomic_write_text", killed)
     with pytest.raises(KeyboardInterrupt):
         session.execute("rule lost: if velocity > 0.02 then push_left")
@@ -385,3 +386,48 @@ def test_a_rule_file_in_a_missing_folder_is_refused_without_naming_a_temporary_f
                                  f"{str(target.parent)!r}; create it first or choose another "
                                  "path")
     assert not (tmp_path / "missing").exists()
+
+
+# -- one grammar: commands are parsed by the rule language's productions ---------------------
+def test_a_condition_cut_short_is_a_positioned_error_that_says_what_was_expected(session):
+    line = "rule x: if velocity > 0 and then push_right"
+    echoed, caret, error = session.execute(line).text.splitlines()
+    assert caret == "  " + " " * line.index("then") + "^"
+    assert error == ("error: unexpected 'then'; expected '(', 'false', 'not', 'true', a name, "
+                     "a number (usage: rule [NAME:] if CONDITION then ACTION [exempt all|R1,R2])")
+
+
+@pytest.mark.parametrize("line, message", [
+    ("rule if velocity > 0 then", "unexpected end of line; expected 'none', a name (usage: "
+     "rule [NAME:] if CONDITION then ACTION [exempt all|R1,R2])"),
+    ("why left_slope extra", "unexpected 'extra'; expected end of line (usage: why [RULE])"),
+    ("reset x", "unexpected 'x'; expected a number, end of line (usage: reset [SEED])"),
+    ("continue 2.5", "continue takes a number of steps (a positive int), got '2.5'"),
+    ("help nosuch", "no command 'nosuch'"),
+    ("showcase", "unknown command 'showcase'; did you mean 'show'?"),
+])
+def test_malformed_commands_are_refused_with_what_was_expected(session, line, message):
+    reply = session.execute(line)
+    assert reply.error and reply.text.splitlines()[-1] == f"error: {message}"
+
+
+def test_command_words_and_aliases_are_words_only_where_a_command_stands(tmp_path):
+    path = tmp_path / "words.rdr"
+    path.write_text("features {\n  state: float in [0, 1]\n  show: bool\n}\n"
+                    "actions { save, quit }\n")  # command words name features and actions
+    s = Session.open(path)
+    assert not s.execute("state state=0.5 show=true").error
+    reply = s.execute("rule undo: if state > 0.2 and show then save")
+    assert not reply.error, reply.text
+    assert "added rule undo: if state > 0.2 and show then save" in reply.text
+    assert s.execute("? rule").text.startswith("rule [NAME:] if CONDITION then ACTION")
+    assert s.execute("# a comment").text == ""
+    assert s.execute("q").outcome.kind == QUIT
+    s.training = True
+    assert s.execute("c 5").outcome.steps == 5
+
+
+def test_exempt_takes_names_with_or_without_commas(session):
+    session.execute("rule r2: if velocity > 0 then push_left")
+    reply = session.execute("exempt left_slope left_slope")
+    assert not reply.error, reply.text
