@@ -842,6 +842,8 @@ def parse_condition(text: str, schema: FeatureSchema, *, path: str | None = None
     if builder.errors:
         _raise(builder, text)
     return cond
+
+
 def parse_command_tree(line: str, *, path: str = "<command>") -> Tree:
     """The parse tree of one REPL command ``line`` (start symbol ``command``; an empty or
     comment-only line gives a ``command`` tree with no children).
@@ -863,8 +865,6 @@ def build_condition(tree, schema: FeatureSchema, *, path: str, text: str) -> Con
     if builder.errors:
         _raise(builder, text)
     return cond
-
-
 
 
 def format_case(case: Mapping) -> str:
