@@ -304,9 +304,10 @@ def test_cases_lists_a_moved_cornerstone_once_when_it_is_the_new_rules_own_case(
     lines = session.execute("cases").text.splitlines()
     assert lines == ["1 cornerstone case:",
                      "   1. r -> push_left  { position: -0.7, velocity: 0.01, blocked: false }"]
-    assert rdr_advice.load(rules_file).rule("r").cases == [state(-0.7, 0.01)]
+    assert [dict(c) for c in rdr_advice.load(rules_file).rule("r").cases] == [state(-0.7, 0.01)]
     session.execute("undo")
-    assert rdr_advice.load(rules_file).rule("left_slope").cases == [state(-0.7, 0.01)]
+    assert [dict(c) for c in rdr_advice.load(rules_file).rule("left_slope").cases] == [
+        state(-0.7, 0.01)]
 
 
 def test_the_closing_summary_is_given_once(session):
