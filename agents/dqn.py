@@ -96,7 +96,7 @@ from rdr_advice.advice import (INFORMATIVE, AdviceModel, KMeansAdvice, NoAdvice,
                                OnlineClusterAdvice, States)
 from rdr_advice.agent_names import PRESET_NAMES, AgentSpec, resolve_agent, short_name
 from rdr_advice.checks import is_int, is_number, positive_int
-from rdr_advice.errors import ConfigError, did_you_mean
+from rdr_advice.errors import ConfigError, PathError, did_you_mean
 from rdr_advice.ppr import PPR, PPRConfig
 from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE, Query, StateUser,
                               User, UserProfile, preset)
@@ -762,11 +762,35 @@ class DQNAgent:
 
     def load(self, path) -> None:
         """Read a checkpoint of :meth:`save` with ``torch.load(..., weights_only=True)`` (no
-        arbitrary objects are unpickled) onto this agent's device."""
-        state = torch.load(Path(path), map_location=self.device, weights_only=True)
-        self.load_state_dict(state)
+        arbitrary objects are unpickled) onto this agent's device.
+
+        A file that is not such a checkpoint (damaged, truncated, another format, one that would
+        need arbitrary objects unpickled, or one of another network) raises
+        :class:`~rdr_advice.errors.PathError` naming it (``PATH: error: ...``); the agent is
+        unchanged unless the checkpoint's state dicts themselves fail to load."""
+        path = Path(path)
+        try:
+            state = torch.load(path, map_location=self.device, weights_only=True)
+        except OSError:
+            raise  # a missing or unreadable file: the command line names it
+        except Exception as err:  # torch raises UnpicklingError, RuntimeError, EOFError, ...
+            raise PathError(path, f"not a rdr-advice DQN checkpoint ({_first_line(err)})"
+                            ) from None
+        try:
+            self.load_state_dict(state)
+        except ConfigError as err:
+            raise PathError(path, str(err)) from None
+        except (KeyError, TypeError, ValueError, RuntimeError) as err:
+            raise PathError(path, f"a damaged DQN checkpoint ({_first_line(err)})") from None
 
 
+
+
+def _first_line(err: BaseException) -> str:
+    """The error's type and first sentence (torch's unpickling errors run to a page)."""
+    text = str(err).strip().splitlines()
+    first = text[0].split(". ")[0].rstrip(".") if text else ""
+    return f"{type(err).__name__}: {first}" if first else type(err).__name__
 
 
 # -- the domestic robot's agents -----------------------------------------------------------

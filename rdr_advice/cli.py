@@ -18,7 +18,7 @@ import sys
 from collections.abc import Sequence
 
 from .commands import COMMANDS
-from .errors import CornerstoneConflict, RdrAdviceError, RuleError
+from .errors import CornerstoneConflict, PathError, RdrAdviceError, RuleError
 
 __all__ = ["main", "build_parser", "report_error"]
 
@@ -61,6 +61,8 @@ def report_error(err: BaseException, stream=None) -> None:
             if isinstance(one, CornerstoneConflict):
                 for conflict in one.conflicts:
                     print(f"  {conflict.describe()}", file=stream)
+        elif isinstance(one, PathError):
+            print(str(one), file=stream)
         else:
             print(f"rdr-advice: error: {one}", file=stream)
 

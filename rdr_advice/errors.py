@@ -20,6 +20,7 @@ from .wording import counted
 __all__ = [
     "RdrAdviceError",
     "ConfigError",
+    "PathError",
     "RuleError",
     "RuleSyntaxError",
     "CornerstoneConflict",
@@ -36,6 +37,24 @@ class RdrAdviceError(Exception):
 
 class ConfigError(RdrAdviceError, ValueError):
     """A parameter, option or configuration value is invalid."""
+
+
+class PathError(ConfigError):
+    """A file or folder cannot be used as it is: a damaged or foreign file that the library
+    reads back (an experiment's manifest or run record, a DQN checkpoint) or a folder that
+    another process holds.
+
+    ``path`` names it and ``message`` says what is wrong and what to do; ``str(err)`` is
+    ``PATH: error: MESSAGE``, the format of :class:`RuleError` without a position.
+    """
+
+    def __init__(self, path, message: str) -> None:
+        super().__init__(message)
+        self.path = str(path)
+        self.message = message
+
+    def __str__(self) -> str:
+        return f"{self.path}: error: {self.message}"
 
 
 class RuleError(RdrAdviceError, ValueError):

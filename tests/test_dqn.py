@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import pickle
 import re
 import subprocess
 import sys
@@ -20,7 +21,7 @@ from agents.dqn import (DQNAgent, DQNConfig, RobotConfig, build_robot_agent, ima
 from agents.factory import ClusterConfig
 from agents.networks import NETWORKS, build_q_network, frames_to_tensor
 from agents.replay import ReplayBuffer
-from rdr_advice.errors import ConfigError
+from rdr_advice.errors import ConfigError, PathError
 from rdr_advice.users.robot_oracle import PlannerConfig, RobotOracle, RobotPlanner
 
 ROBOT = "rdr_advice/DomesticRobot-v0"
@@ -305,6 +306,25 @@ def test_a_checkpoint_round_trips_through_weights_only_loading(tmp_path):
     nature = build_robot_agent("dqn", seed=3, config=RobotConfig(dqn=DQNConfig(network="nature")))
     with pytest.raises(ConfigError, match="the checkpoint's network is 'sen'"):
         nature.load(path)
+
+
+def test_a_bad_checkpoint_is_a_path_error_not_an_unpickling_error(tmp_path):
+    agent = build_robot_agent("dqn", seed=3, config=RobotConfig(dqn=TINY))
+    good = agent.save(tmp_path / "good.pt").read_bytes()
+    cases = {"garbage.pt": b"not a checkpoint", "truncated.pt": good[: len(good) // 2],
+             "object.pt": pickle.dumps({"format": ConfigError}, protocol=2)}   # needs a class unpickled
+    for name, data in cases.items():
+        path = tmp_path / name
+        path.write_bytes(data)
+        with pytest.raises(PathError, match=re.escape(f"{path}: error: not a rdr-advice DQN "
+                                                      "checkpoint (")):
+            agent.load(path)
+    torch.save({"format": "something else"}, tmp_path / "other.pt")
+    with pytest.raises(PathError, match=re.escape(f"{tmp_path / 'other.pt'}: error: not a "
+                                                  "rdr-advice DQN checkpoint (no 'format'")):
+        agent.load(tmp_path / "other.pt")
+    with pytest.raises(FileNotFoundError):
+        agent.load(tmp_path / "missing.pt")
 
 
 def test_the_dqn_refuses_evaluative_users_and_batched_models():

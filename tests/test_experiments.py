@@ -454,3 +454,108 @@ def test_success_rate_is_the_share_of_episodes_that_end_before_the_limit(tmp_pat
     car = summarise(experiment("self-driving-car"), {"uql": records["bpa-r"]}, runs=2,
                     episodes=10, seed=0)["agents"]["uql"]
     assert "success_rate" not in car  # crashes end the car's episodes early: no success limit
+
+
+# -- the experiment folder: one process, one experiment, outputs of this run only (issue 14) --
+def _experiment(out, *args, agents="uql", runs="2", episodes="1"):
+    """``rdr-advice experiment mountain-car`` into ``out`` in a process of its own."""
+    return subprocess.run([CLI, "experiment", "mountain-car", "--runs", runs, "--episodes",
+                           episodes, "--agents", agents, "--no-progress", "--out", str(out),
+                           *args], capture_output=True, text=True)
+
+
+def _refused(result, message):
+    """``result`` exited 2 with ``message`` on stderr and no traceback."""
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr and "Traceback" not in result.stderr, result.stderr
+
+
+def test_a_second_experiment_into_a_busy_folder_is_refused_while_the_first_holds_it(tmp_path):
+    import fcntl
+
+    out = tmp_path / "busy"
+    first = subprocess.Popen([CLI, "experiment", "mountain-car", "--runs", "2", "--episodes",
+                              "500", "--agents", "uql", "--seed", "1", "--no-plots",
+                              "--no-progress", "--out", str(out)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 60
+        lock = out / ".lock"
+        while time.time() < deadline and first.poll() is None:
+            if lock.exists() and lock.read_text().strip() == str(first.pid):
+                break
+            time.sleep(0.05)
+        second = _experiment(out, "--seed", "1", "--no-plots")
+        assert first.poll() is None, "the first experiment ended before the second started"
+        _refused(second, f"{out}: error: the experiment folder is in use by process {first.pid}")
+    finally:
+        first.kill()
+        first.wait()
+    assert not (out / "uql.csv").exists()       # the refused process wrote nothing
+    with lock.open("r+") as handle:              # a killed holder leaves the folder free
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+
+
+def test_a_folder_locked_by_another_process_is_refused_naming_it(tmp_path):
+    import fcntl
+
+    out = tmp_path / "held"
+    out.mkdir()
+    with (out / ".lock").open("w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        _refused(_experiment(out, "--no-plots"),
+                 f"{out}: error: the experiment folder is in use by process {os.getpid()}")
+    assert _experiment(out, "--no-plots").returncode == 0   # released: it runs
+
+
+def test_resuming_with_fewer_agents_removes_the_others_csvs_and_keeps_their_runs(tmp_path):
+    out = tmp_path / "subset"
+    assert _experiment(out, agents="uql,pi-r").returncode == 0
+    assert (out / "pi-r.csv").exists() and (out / "steps_per_episode.png").exists()
+    result = _experiment(out, "--no-plots", agents="uql")
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in out.glob("*.csv")) == ["uql.csv"]
+    assert not list(out.glob("*.png"))                       # plots of the earlier run gone
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary["agents"]) == ["uql"]
+    report = (out / "report.md").read_text()
+    assert "PI-R" not in report and "No plots were drawn (`--no-plots`)." in report
+    assert len(list((out / "runs" / "pi-r").glob("run-*.json"))) == 2  # kept for a later run
+    first = (out / "runs" / "pi-r" / "run-0000.json").read_bytes()
+    assert _experiment(out, agents="uql,pi-r").returncode == 0
+    assert (out / "runs" / "pi-r" / "run-0000.json").read_bytes() == first  # not trained again
+    assert sorted(p.name for p in out.glob("*.csv")) == ["pi-r.csv", "uql.csv"]
+
+
+def test_a_run_file_holding_another_run_is_refused_with_its_path(tmp_path):
+    out = tmp_path / "copied"
+    assert _experiment(out, "--no-plots").returncode == 0
+    runs = out / "runs" / "uql"
+    (runs / "run-0001.json").write_bytes((runs / "run-0000.json").read_bytes())
+    _refused(_experiment(out, "--no-plots"),
+             f"{runs / 'run-0001.json'}: error: holds run 0 where its place promises 1")
+
+
+@pytest.mark.parametrize("text", ["[1, 2]", "\"uql\"", "{broken", "\xff"])
+def test_a_manifest_that_is_not_a_json_object_is_refused_with_its_path(tmp_path, text):
+    out = tmp_path / "manifest"
+    out.mkdir()
+    (out / "experiment.json").write_bytes(text.encode("latin-1"))
+    _refused(_experiment(out, "--no-plots"),
+             f"{out / 'experiment.json'}: error: damaged manifest (not a JSON object)")
+
+
+def test_a_plot_not_drawn_this_time_is_removed_and_not_cited(tmp_path):
+    from rdr_advice.experiments import experiment, write_outputs
+
+    exp = experiment("mountain-car")
+    reuses = _records(reuses=lambda steps, r: steps // 2)
+    write_outputs(exp, reuses, tmp_path, runs=4, episodes=20, seed=0)
+    assert (tmp_path / "reuse.png").exists()
+    (tmp_path / "notes.csv").write_text("mine\n")
+    write_outputs(exp, _records(keys=("uql",)), tmp_path, runs=4, episodes=20, seed=0)
+    assert not (tmp_path / "reuse.png").exists() and not (tmp_path / "pi-r.csv").exists()
+    assert (tmp_path / "notes.csv").read_text() == "mine\n"   # not an agent's: left alone
+    assert "reuse.png" not in (tmp_path / "report.md").read_text()

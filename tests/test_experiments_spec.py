@@ -1,10 +1,11 @@
 """Experiment definitions, agent selection and run records (no training here)."""
 
 import json
+import re
 
 import pytest
 
-from rdr_advice.errors import ConfigError
+from rdr_advice.errors import ConfigError, PathError
 from rdr_advice.experiments import EXPERIMENTS, ExperimentConfig, RunRecord, experiment, select_agents
 from rdr_advice.experiments.records import load_run, save_run
 
@@ -43,8 +44,24 @@ def test_run_records_round_trip_and_damaged_files_are_named(tmp_path):
     path = save_run(tmp_path, record)
     assert load_run(path) == record
     path.write_text("{not json")
-    with pytest.raises(ConfigError, match=f"{path}: not a run record"):
+    with pytest.raises(PathError, match=re.escape(f"{path}: error: not a run record")):
         load_run(path)
     path.write_text(json.dumps({"key": "x"}))
     with pytest.raises(ConfigError, match="not a run record"):
         load_run(path)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("run", 2, "holds run 2 where its place promises 3"),
+    ("key", "uql", "holds key 'uql' where its place promises 'pi-r'"),
+])
+def test_a_run_file_that_does_not_hold_the_run_its_place_names_is_refused(tmp_path, field,
+                                                                            value, message):
+    path = save_run(tmp_path, RunRecord.from_arrays("pi-r", 3, 11, [200], [-200.0], [4]))
+    assert load_run(path, key="pi-r", run=3).run == 3
+    data = json.loads(path.read_text())
+    data[field] = value
+    path.write_text(json.dumps(data))
+    assert getattr(load_run(path), field) == value      # no place given: read as it is
+    with pytest.raises(PathError, match=re.escape(f"{path}: error: {message}")):
+        load_run(path, key="pi-r", run=3)

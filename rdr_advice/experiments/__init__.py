@@ -8,8 +8,7 @@ CSVs, plots and a report beside the paper's numbers.
 
 from __future__ import annotations
 
-from pathlib import Path
-
+from .folder import hold
 from .outputs import summarise, write_outputs
 from .records import RunRecord, load_run
 from .runner import BACKENDS, ExperimentConfig, Unit, run_experiment
@@ -35,9 +34,13 @@ __all__ = [
 
 
 def reproduce(config: ExperimentConfig, *, plots: bool = True) -> dict:
-    """Run (or resume) ``config`` and write every output; returns the summary object."""
+    """Run (or resume) ``config`` and write every output; returns the summary object.
+
+    The folder's lock (:mod:`.folder`) is held from the first run to the last output, so no
+    other process trains into the folder or rewrites its outputs meanwhile."""
     exp, _, runs, episodes = config.resolve()
-    records = run_experiment(config)
-    return write_outputs(exp, records, Path(config.out), runs=runs, episodes=episodes,
-                         seed=config.seed, plots=plots,
-                         setup=exp.setup(config.setup).describe())
+    with hold(config.out) as out:
+        records = run_experiment(config)
+        return write_outputs(exp, records, out, runs=runs, episodes=episodes,
+                             seed=config.seed, plots=plots,
+                             setup=exp.setup(config.setup).describe())

@@ -74,7 +74,11 @@ from .statistics import (convergence_episodes, final_means, final_window, interv
                          mean_interval, run_means)
 
 __all__ = ["summarise", "write_outputs", "moving_average", "smoothing_window", "describe_agent",
-           "agent_legend"]
+           "agent_legend", "PLOTS"]
+
+#: every plot file :func:`write_outputs` may draw
+PLOTS = ("steps_per_episode.png", "reward_per_episode.png", "interactions.png", "success.png",
+         "greedy.png", "reuse.png")
 
 _REUSE = ("reuses", "reuse_probability")
 
@@ -679,7 +683,8 @@ def _claims_section(summary: dict) -> list[str]:
     return lines + [""]
 
 
-def _report(exp: Experiment, summary: dict) -> str:
+def _report(exp: Experiment, summary: dict, plots: Sequence[str]) -> str:
+    """The report of ``summary``; ``plots`` names the plot files drawn beside it."""
     agents = summary["agents"]
     lines = [f"# {exp.name}: our results beside the paper's", "",
              f"{_scale(summary)}, seed {summary['seed']}, env `{summary['env']}`. Interactions are "
@@ -743,15 +748,11 @@ def _report(exp: Experiment, summary: dict) -> str:
     lines += _success_section(exp, agents, k) + _greedy_section(agents) + _reuse_section(agents)
     lines += ["## Agent names", "", agent_legend(list(agents), getattr(exp, "variants", None)),
               ""]
-    plots = ["steps_per_episode.png", "reward_per_episode.png", "interactions.png"]
-    if any("success_rate" in a for a in agents.values()):
-        plots.append("success.png")
-    if any(a.get("greedy_at") for a in agents.values()):
-        plots.append("greedy.png")
-    if any("reuse_share_per_episode" in a for a in agents.values()):
-        plots.append("reuse.png")
-    lines += ["Plots (mean over runs with a 95% band): " + ", ".join(f"`{p}`" for p in plots)
-              + ".", ""]
+    if plots:
+        lines += ["Plots (mean over runs with a 95% band): " + ", ".join(f"`{p}`" for p in plots)
+                  + ".", ""]
+    else:
+        lines += ["No plots were drawn (`--no-plots`).", ""]
     return "\n".join(lines)
 
 
@@ -829,14 +830,24 @@ def write_outputs(exp: Experiment, records: Mapping[str, Sequence[RunRecord]], o
                   runs: int, episodes: int, seed: int, plots: bool = True,
                   setup: dict | None = None) -> dict:
     """Write ``summary.json``, ``KEY.csv`` per agent, the plots and ``report.md`` into ``out``;
-    returns the summary (:func:`summarise`, with ``setup`` as its ``"config"``)."""
+    returns the summary (:func:`summarise`, with ``setup`` as its ``"config"``).
+
+    The outputs describe ``records`` and nothing else: the CSV of an agent of ``exp`` that is
+    not in ``records`` (left by an earlier run with other ``--agents``) and every plot of
+    :data:`PLOTS` not drawn this time (all of them with ``plots=False``) are removed. Other
+    files, and the run records under ``runs/``, are left alone."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary = summarise(exp, records, runs=runs, episodes=episodes, seed=seed, setup=setup)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, allow_nan=False) + "\n")
     for key, recs in records.items():
         atomic_write_text(out / f"{key}.csv", _csv(recs))
-    if plots:
-        _plots(exp, summary, records, out)
-    atomic_write_text(out / "report.md", _report(exp, summary))
+    for key in exp.agents:
+        if key not in records:
+            (out / f"{key}.csv").unlink(missing_ok=True)
+    drawn = [path.name for path in _plots(exp, summary, records, out)] if plots else []
+    for name in PLOTS:
+        if name not in drawn:
+            (out / name).unlink(missing_ok=True)
+    atomic_write_text(out / "report.md", _report(exp, summary, drawn))
     return summary

@@ -3,7 +3,8 @@
 A :class:`RunRecord` holds the per-episode steps, reward and interactions of one run. Each
 finished run is written as JSON to ``DIR/runs/KEY/run-NNNN.json`` atomically, so an interrupted
 experiment keeps every run that finished, and a resumed one skips them. Files are read back
-with ``json`` only (never unpickled) and validated.
+with ``json`` only (never unpickled) and validated, against the place too: ``run-0003.json``
+under ``runs/pi-r`` must hold run 3 of ``pi-r``.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, PathError
 from ..store import atomic_write_text
 
 __all__ = ["RunRecord", "run_path", "load_run", "save_run"]
@@ -116,8 +117,13 @@ def save_run(out_dir: Path, record: RunRecord) -> Path:
     return path
 
 
-def load_run(path: Path) -> RunRecord:
-    """Read a run file; a damaged or foreign file raises :class:`ConfigError` naming it."""
+def load_run(path: Path, *, key: str | None = None, run: int | None = None) -> RunRecord:
+    """Read a run file; a damaged or foreign file raises :class:`PathError` naming it.
+
+    With ``key`` and ``run`` (what the file's place, ``runs/KEY/run-NNNN.json``, promises), a
+    record of another agent or run is refused too: the runner never writes one (a copied or
+    renamed file), and taking it would count one run twice and another not at all. Remove the
+    file to have that run trained again."""
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
         record = RunRecord(str(data["key"]), int(data["run"]), int(data["seed"]),
@@ -131,7 +137,12 @@ def load_run(path: Path) -> RunRecord:
                            tuple(int(s) for s in data.get("greedy_steps", ())),
                            tuple(float(r) for r in data.get("greedy_reward", ())))
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
-        raise ConfigError(f"{path}: not a run record ({err})") from None
+        raise PathError(path, f"not a run record ({err})") from None
     if any(not math.isfinite(r) for r in record.reward + record.greedy_reward):
-        raise ConfigError(f"{path}: a reward holds a non-finite value")
+        raise PathError(path, "a reward holds a non-finite value")
+    for name, expected in (("key", key), ("run", run)):
+        if expected is not None and getattr(record, name) != expected:
+            raise PathError(path, f"holds {name} {getattr(record, name)!r} where its place "
+                            f"promises {expected!r} (a copied or renamed run file?); remove it "
+                            "to train that run again")
     return record

@@ -4,7 +4,8 @@ The grid is cut into *units*: one agent key and a chunk of run indices, trained 
 batch (batched agents are bit-for-bit independent of the batch they run in, so chunking never
 changes a result). Each unit's runs are saved as they finish (:mod:`.records`); a re-run with
 the same output folder skips the runs already there, so an interrupted and resumed experiment
-gives the same results as an uninterrupted one.
+gives the same results as an uninterrupted one. One process at a time works in a folder
+(:mod:`.folder`).
 
 Backends: ``local`` runs units in this process (``jobs=1``) or in a pool of ``jobs`` processes;
 ``ray`` submits the same units to a Ray cluster (``ray.init()`` joins the cluster named by
@@ -16,7 +17,6 @@ pool's workers (at most twice a second each); Ray units count when they finish.
 from __future__ import annotations
 
 import importlib
-import json
 import math
 import sys
 import time
@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ConfigError
+from .folder import check_manifest, hold
 from .records import RunRecord, load_run, run_path, save_run
 from .spec import Experiment, experiment, select_agents
 
@@ -182,47 +183,33 @@ def _pending(out: Path, keys: Sequence[str], runs: int, episodes: int, seed: int
         for run in range(runs):
             path = run_path(out, key, run)
             if path.exists():
-                record = load_run(path)
-                if record.episodes == episodes and record.seed == seed and record.key == key:
+                record = load_run(path, key=key, run=run)
+                if record.episodes == episodes and record.seed == seed:
                     continue
             missing.append(run)
         todo[key] = missing
     return todo
 
 
-def _check_manifest(out: Path, manifest: dict) -> None:
-    """An output folder holds one experiment: refuse to mix settings that change results."""
-    path = out / "experiment.json"
-    if path.exists():
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except ValueError:
-            raise ConfigError(f"{path}: damaged manifest; remove it or choose another --out") from None
-        old.setdefault("config", "ours")  # folders written before configurations: the old default
-        old.setdefault("greedy_every", None)
-        for field_name in ("experiment", "config", "episodes", "seed", "greedy_every"):
-            if old.get(field_name) != manifest[field_name]:
-                raise ConfigError(
-                    f"{out} holds experiment {old.get('experiment')!r} with {field_name} = "
-                    f"{old.get(field_name)!r}, not {manifest[field_name]!r}; resume with the same "
-                    "settings or choose another --out")
-    from ..store import atomic_write_text
-
-    atomic_write_text(path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
-
-
 def run_experiment(config: ExperimentConfig) -> dict[str, list[RunRecord]]:
     """Run (or resume) an experiment; returns every run's record by agent key.
 
-    Writes each finished run under ``config.out/runs``. Summaries, CSVs, plots and the report
-    are written by :func:`rdr_advice.experiments.outputs.write_outputs`.
+    Writes each finished run under ``config.out/runs``, holding the folder's lock
+    (:func:`.folder.hold`) throughout. A run file of the same settings is kept; one of another
+    seed or length is trained again; one that is damaged or does not hold the run its place
+    names is refused (:func:`.records.load_run`). Summaries, CSVs, plots and the report are
+    written by :func:`rdr_advice.experiments.outputs.write_outputs`.
     """
     exp, keys, runs, episodes = config.resolve()
-    out = Path(config.out)
-    out.mkdir(parents=True, exist_ok=True)
+    with hold(config.out) as out:
+        return _run_locked(config, exp, keys, runs, episodes, out)
+
+
+def _run_locked(config: ExperimentConfig, exp: Experiment, keys: Sequence[str], runs: int,
+                episodes: int, out: Path) -> dict[str, list[RunRecord]]:
     setup = exp.setup(config.setup)
     greedy_every = config.greedy_period(exp)
-    _check_manifest(out, {"experiment": exp.name, "env": setup.env, "config": setup.name,
+    check_manifest(out, {"experiment": exp.name, "env": setup.env, "config": setup.name,
                           "episodes": episodes, "seed": config.seed,
                           "greedy_every": greedy_every})
     todo = _pending(out, keys, runs, episodes, config.seed)
@@ -256,7 +243,8 @@ def run_experiment(config: ExperimentConfig) -> dict[str, list[RunRecord]]:
                 done(index, execute_unit(unit, config.unit_runner, report))
         else:
             _run_pool(units, config, done, advance if show else None)
-    return {key: [load_run(run_path(out, key, run)) for run in range(runs)] for key in keys}
+    return {key: [load_run(run_path(out, key, run), key=key, run=run) for run in range(runs)]
+            for key in keys}
 
 
 def _run_pool(units: list[Unit], config: ExperimentConfig, done, advance) -> None:
