@@ -298,6 +298,12 @@ def _unescape(token: str) -> str:
     return re.sub(r"\\(.)", lambda m: {"n": "\n", "t": "\t"}.get(m.group(1), m.group(1)), body)
 
 
+def unquote(token: str) -> str:
+    """The text a ``STRING`` token stands for (the quotes removed, ``\\n``, ``\\t`` and escaped
+    characters resolved)."""
+    return _unescape(token)
+
+
 def _escape(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\t", "\\t") + '"'
 

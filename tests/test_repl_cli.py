@@ -260,3 +260,28 @@ def test_interactive_training_on_the_image_environment_saves_a_frame(tmp_path):
     child.expect(pexpect.EOF)
     child.close()
     assert child.exitstatus == 0
+
+
+def test_a_terminal_review_of_proposed_rules_accepts_rejects_and_saves(tmp_path):
+    (tmp_path / "induced.rdr").write_text(VALLEY.split("rule")[0] + """
+rule climb: if velocity > 0 then push_right
+  case { position: -0.2, velocity: 0.02 }
+  meta { source: "induce", rank: 1, support: 40, share: 0.4, accuracy: 1.0 }
+rule brake: if velocity <= 0 then push_left
+  case { position: -0.2, velocity: -0.02 }
+  meta { source: "induce", rank: 2, support: 60, share: 0.6, accuracy: 0.9 }
+""")
+    child, path = repl(tmp_path, "position=-0.8", "velocity=0.03")
+    child.send("propose indu\t\r")  # tab completion of a rule file in the folder
+    child.expect_exact(PROMPT)
+    assert "proposal 1 of 2 from induced.rdr: rule climb: if velocity > 0.0 then push_right" \
+        in child.before
+    text = say(child, "accept")
+    assert "added rule climb" in text and "proposal 2 of 2" in text
+    text = say(child, "reject")
+    assert "review of induced.rdr done: 1 accepted, 0 edited, 1 rejected, 0 skipped" in text
+    assert "position  -0.8" in say(child, "show")  # the state of before is back
+    child.sendline("quit")
+    child.expect(pexpect.EOF)
+    rule = rdr_advice.load(path).rule("climb")
+    assert rule.meta["proposed_from"] == "induced.rdr" and rule.meta["support"] == 40

@@ -16,6 +16,7 @@ Modules
                              ``command``) into typed commands, names checked; ``COMMAND_HELP``
 :mod:`.render`               the text of the replies
 :mod:`.complete`             tab completion
+:mod:`.review`               a review of proposed rules (``propose FILE``) in progress
 ===========================  ==================================================================
 
 Commands
@@ -44,6 +45,12 @@ Commands
 ``continue [N]``                      resume training (for ``N`` steps, then pause again)
 ``quit``                              end the session (training stops; nothing is lost)
 ``help [COMMAND]``                    the commands, or one command's usage
+``propose [FILE]``                    review the rules of FILE (from ``rdr-advice induce``,
+                                      ``distil``, or any rule file with cornerstone cases) one
+                                      at a time; the one under review's cornerstone is the
+                                      current case (see :mod:`.review`)
+``accept``                            add the proposed rule (the ordinary cornerstone checks)
+``reject [all]``                      skip the proposed rule (``all``: end the review)
 ====================================  =========================================================
 
 ``exit`` and ``q`` are ``quit``, ``c`` is ``continue``, ``?`` is ``help``; a line that starts

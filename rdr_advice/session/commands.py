@@ -27,6 +27,7 @@ from lark import Token, Tree
 from ..conditions import Condition
 from ..errors import RuleError, did_you_mean
 from ..limits import parse_number
+from ..language import unquote
 from ..rdr import KnowledgeBase
 
 __all__ = [
@@ -36,7 +37,7 @@ __all__ = [
     "COMMAND_PATH",
     "Command",
     "Show", "Why", "Advise", "NewRule", "Exempt", "Suggest", "Cases", "Rules", "SetState",
-    "Reset", "Undo", "Save", "Continue", "Quit", "Help",
+    "Reset", "Undo", "Save", "Continue", "Quit", "Help", "Propose", "Accept", "Reject",
     "ALL",
     "parse_command",
     "command_error",
@@ -60,6 +61,10 @@ COMMAND_HELP: dict[str, tuple[str, str]] = {
     "save": ("save", "write the rule file now (it is saved after every change anyway)"),
     "continue": ("continue [N]", "resume training (pause again after N steps)"),
     "quit": ("quit", "end the session; every accepted change is already saved"),
+    "propose": ("propose [FILE]", "review the rules of FILE (e.g. from `rdr-advice induce`) "
+                                  "one at a time; without FILE, show the current one"),
+    "accept": ("accept", "add the proposed rule, checked against the cornerstone cases"),
+    "reject": ("reject [all]", "skip the proposed rule (all: end the review)"),
     "help": ("help [COMMAND]", "this list, or one command's usage"),
 }
 COMMAND_NAMES: tuple[str, ...] = tuple(COMMAND_HELP)
@@ -201,6 +206,29 @@ class Help(Command):
     topic: str | None = None
 
 
+@dataclass(frozen=True)
+class Propose(Command):
+    """``propose [FILE]``: ``path`` is the rule file whose rules to review (``None``: show the
+    proposal under review), at ``path_column``."""
+
+    name = "propose"
+    path: str | None = None
+    path_column: int = 0
+
+
+@dataclass(frozen=True)
+class Accept(Command):
+    name = "accept"
+
+
+@dataclass(frozen=True)
+class Reject(Command):
+    """``reject [all]``: ``all`` ends the review."""
+
+    name = "reject"
+    all: bool = False
+
+
 def command_error(message: str, column: int, line: str) -> RuleError:
     """An error in the command ``line`` at the 1-based ``column`` (``0``: no place in it)."""
     return RuleError(message, path=COMMAND_PATH, line=1, column=max(column, 0),
@@ -303,6 +331,16 @@ class _Walker:
                 if topic not in COMMAND_HELP:
                     raise self.error(f"no command {str(parts[0])!r}", parts[0])
             return Help(column, topic)
+        if kind == "propose_cmd":
+            if not parts:
+                return Propose(column)
+            token = parts[0]
+            path = unquote(str(token)) if token.type == "STRING" else str(token)
+            return Propose(column, path, token.column)
+        if kind == "accept_cmd":
+            return Accept(column)
+        if kind == "reject_cmd":
+            return Reject(column, bool(parts))
         raise self.error(f"no command {kind!r}", word)  # pragma: no cover - the grammar's
 
     # -- the parts of commands -----------------------------------------------------------

@@ -10,6 +10,7 @@ names for the first word; then, by command, feature names, condition keywords an
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 from .commands import ALIASES, COMMAND_HELP
 
@@ -43,6 +44,10 @@ def _candidates(session, words: list[str]) -> list[str]:
         return rule_names if first_argument else []
     if command == "help":
         return list(COMMAND_HELP) if first_argument else []
+    if command == "reject":
+        return ["all"] if first_argument else []
+    if command == "propose":
+        return sorted(p.name for p in Path.cwd().glob("*.rdr")) if first_argument else []
     if command == "exempt":
         return ["all"] + list(dict.fromkeys(session.conflicting_rules() + rule_names))
     if command == "state":

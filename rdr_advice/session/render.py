@@ -28,6 +28,8 @@ __all__ = [
     "cases_text",
     "suggestions_text",
     "help_text",
+    "proposal_text",
+    "review_done_text",
     "format_error",
 ]
 
@@ -198,6 +200,39 @@ def suggestions_text(action: str | None, suggestions, conflicts: int, exempting:
             excluded = ", ".join(s.excludes) if s.excludes else "nothing"
             note = f"excludes {excluded}; {s.remaining} left"
         lines.append(f"  {k:>2}. {s.text:<{width}}  {note}".rstrip())
+    return "\n".join(lines)
+
+
+def proposal_text(kb: KnowledgeBase, review) -> str:
+    """The proposal under ``review``: its rule, its provenance, its cornerstone case (the
+    current case while it is reviewed), what that case gets now, and the ways on."""
+    candidate = review.current
+    lines = [f"proposal {review.index + 1} of {len(review.candidates)} from {review.source}: "
+             f"{candidate.header()}"]
+    shown = {k: v for k, v in candidate.meta.items() if k != "rank"}
+    if shown:
+        lines.append("  " + ", ".join(f"{k} {short(v) if isinstance(v, float) else v}"
+                                      for k, v in shown.items()))
+    values = ", ".join(f"{n}: {short(v)}" for n, v in candidate.cornerstone.items())
+    lines.append(f"  cornerstone case: {{ {values} }}")
+    lines.append(f"  this case gets now: {describe_conclusion(kb.classify(candidate.cornerstone))}")
+    lines.append("accept it, reject it, or type your own `rule if ... then ...` for this case "
+                 "(`reject all` ends the review)")
+    return "\n".join(lines)
+
+
+def review_done_text(review, *, restored: bool) -> str:
+    """The end of a review: what became of each proposal, and whose state is current again."""
+    parts = [f"{len(review.accepted)} accepted", f"{len(review.edited)} edited",
+             f"{len(review.rejected)} rejected"]
+    lines = [f"review of {review.source} done: {', '.join(parts)}, "
+             f"{len(review.skipped)} skipped"]
+    for what, names in (("accepted", review.accepted), ("edited", review.edited),
+                        ("rejected", review.rejected), ("skipped", review.skipped)):
+        if names:
+            lines.append(f"  {what}: {', '.join(names)}")
+    lines.append("the state before the review is current again" if restored
+                 else "no current state (as before the review)")
     return "\n".join(lines)
 
 

@@ -29,6 +29,7 @@ from ..wording import counted
 from . import commands as cmd
 from . import render
 from .complete import completions as _completions
+from .review import PROVENANCE_KEY, Review
 
 __all__ = ["Session", "SessionConfig", "PauseInfo", "Reply", "Outcome", "CONTINUE", "QUIT",
            "ADVISE", "HANDLERS"]
@@ -108,6 +109,8 @@ class _Refused:
     action: str | None
     exempt: frozenset[str]
     proposal: Proposal
+    meta: dict | None = None
+    """The new rule's provenance (``None``: the session's own, :meth:`Session._meta`)."""
 
     def owners(self) -> frozenset[str]:
         """The rules to exempt for the rule to be accepted (given and still blocking)."""
@@ -149,6 +152,8 @@ class Session:
         self.no_rules: str | None = None
         """Why ``rule`` is refused (the agent keeps no rules), or None."""
         self._refused: _Refused | None = None
+        self.review: Review | None = None
+        """The review of proposed rules in progress (``propose FILE``), or None."""
         self._line = ""
         self._command_column = 1
         self._warnings: list[str] = []
@@ -268,6 +273,7 @@ class Session:
                               f"... then {word}`")
         if self.no_one_off:
             raise self._error(self.no_one_off)
+        self._refuse_during_review("one-off advice")
         self._need_case()
         if command.action is None:
             raise self._error("one-off advice is an action; `none` is no advice (use continue)",
@@ -309,11 +315,12 @@ class Session:
                   if command.owners == cmd.ALL else frozenset(command.owners))
         case = self._need_case()
         exempt = refused.exempt | owners
+        meta = self._meta() if refused.meta is None else {**refused.meta, **self._meta()}
         proposal = self.kb.propose(case, refused.action, refused.condition, name=refused.name,
-                                   exempt=exempt, meta=self._meta())
+                                   exempt=exempt, meta=meta)
         if proposal.blocking:
             self._refused = _Refused(refused.name, refused.condition, refused.action, exempt,
-                                     proposal)
+                                     proposal, refused.meta)
             return Reply(render.refusal_text(proposal), error=True)
         return self._accept(proposal)
 
@@ -361,6 +368,7 @@ class Session:
         return Reply(self.kb.dumps().rstrip("\n"))
 
     def _state(self, command: cmd.SetState) -> Reply:
+        self._refuse_during_review("a new state")
         if self.training:
             raise self._error("the current state is the agent's while training; add rules for "
                               "it, or edit with `rdr-advice repl`")
@@ -378,6 +386,7 @@ class Session:
         return self._show(cmd.Show(command.column))
 
     def _reset(self, command: cmd.Reset) -> Reply:
+        self._refuse_during_review("a reset state")
         if self.training:
             raise self._error("reset is for editing without training")
         if self.reset_case is None:
@@ -412,10 +421,109 @@ class Session:
     def _continue(self, command: cmd.Continue) -> Reply:
         if not self.training:
             raise self._error("nothing is training (this is the rule editor); quit leaves")
+        self._refuse_during_review("training")
         return Reply("", outcome=Outcome(CONTINUE, steps=command.steps))
 
     def _quit(self, command: cmd.Quit) -> Reply:
         return Reply(self.closing_summary(), outcome=Outcome(QUIT))
+
+    # -- reviewing proposed rules (see rdr_advice.session.review) --------------------------
+    def _propose(self, command: cmd.Propose) -> Reply:
+        if command.path is None:
+            return Reply(render.proposal_text(self.kb, self._need_review()))
+        if self.review is not None:
+            raise self._error(f"the review of {self.review.source} is still open: accept or "
+                              "reject its proposals, or `reject all`")
+        if self.no_rules:
+            raise self._error(self.no_rules)
+        candidates = self._proposals(command.path)
+        if isinstance(candidates, Reply):
+            return candidates
+        self.review = Review(command.path, candidates, saved_case=self.case,
+                             saved_pause=self.pause)
+        intro = f"{counted(len(candidates), 'proposed rule')} in {command.path}"
+        return Reply(intro + "\n" + self._next_proposal())
+
+    def _accept_proposal(self, command: cmd.Accept) -> Reply:
+        review = self._need_review()
+        if self.no_rules:
+            raise self._error(self.no_rules)
+        candidate = review.current
+        taken = {r.name for r in self.kb.rules}
+        name = candidate.name if candidate.name not in taken else None
+        provenance = review.proposal_meta(candidate)
+        try:
+            proposal = self.kb.propose(self._need_case(), candidate.action,
+                                       candidate.condition, name=name,
+                                       meta={**provenance, **self._meta()})
+        except RuleError as err:
+            raise self._error(err.message) from None
+        if proposal.blocking:
+            self._refused = _Refused(name, candidate.condition.text(), candidate.action,
+                                     frozenset(), proposal, provenance)
+            return Reply(render.refusal_text(proposal), error=True)
+        return self._accept(proposal)
+
+    def _reject(self, command: cmd.Reject) -> Reply:
+        review = self._need_review()
+        if command.all:
+            review.reject_rest()
+        else:
+            review.settle("rejected", review.current.name)
+        return Reply(self._next_proposal())
+
+    def _proposals(self, path: str):
+        """The rules of the file at ``path`` in review order, or a :class:`Reply` with the
+        error that kept it from loading (its own ``PATH:LINE:COL: error:`` and caret; a file
+        that declares other features or actions than the session's is one)."""
+        from .. import load
+        from ..induce import review_order
+
+        try:
+            proposed = load(path, schema=self.kb.schema)
+        except OSError as err:
+            return Reply(f"{path}: error: {err.strerror or err}", error=True)
+        except RuleError as err:
+            shown = []
+            for one in getattr(err, "errors", None) or [err]:
+                shown.append(str(one))
+                caret = one.caret()
+                if caret:
+                    shown.append(caret)
+            return Reply("\n".join(shown), error=True)
+        candidates = review_order(proposed)
+        if not candidates:
+            raise self._error(f"{path} has no rule with a cornerstone case to propose")
+        return candidates
+
+    def _next_proposal(self) -> str:
+        """Put the next proposal that needs a decision before the trainer (its cornerstone
+        becomes the current case) and describe it; at the end of the review, give back the
+        case and pause of before and sum the review up."""
+        review = self.review
+        review.skip_advised(self.kb)
+        candidate = review.current
+        if candidate is not None:
+            self.set_case(candidate.cornerstone, PauseInfo(
+                reason=f"proposal {review.index + 1} of {len(review.candidates)} from "
+                       f"{review.source}",
+                episode=getattr(review.saved_pause, "episode", None),
+                step=getattr(review.saved_pause, "step", None)))
+            return render.proposal_text(self.kb, review)
+        self.review = None
+        self._refused = None
+        self.case, self.pause = review.saved_case, review.saved_pause
+        return render.review_done_text(review, restored=review.saved_case is not None)
+
+    def _need_review(self) -> Review:
+        if self.review is None:
+            raise self._error("no proposals under review: `propose FILE` starts a review")
+        return self.review
+
+    def _refuse_during_review(self, what: str) -> None:
+        if self.review is not None:
+            raise self._error(f"{what} must wait until the review of {self.review.source} "
+                              "ends: accept or reject its proposals, or `reject all`")
 
     # -- changes -------------------------------------------------------------------------
     def _accept(self, proposal: Proposal) -> Reply:
@@ -438,7 +546,12 @@ class Session:
         self.changes.append(change)
         self.accepted += 1
         self._changed()
-        return Reply(render.added_text(rule, proposal, self.path))
+        text = render.added_text(rule, proposal, self.path)
+        if self.review is not None:  # the rule for the proposal's case settles the proposal
+            from_file = rule.meta.get(PROVENANCE_KEY) == self.review.source
+            self.review.settle("accepted" if from_file else "edited", rule.name)
+            text += "\n" + self._next_proposal()
+        return Reply(text)
 
     def _take_back(self, change: _Change):
         """Remove the change's rule and give moved cornerstone cases back; returns the rule."""
@@ -567,6 +680,7 @@ HANDLERS: dict[type, str] = {
     cmd.NewRule: "_rule", cmd.Exempt: "_exempt", cmd.Suggest: "_suggest", cmd.Cases: "_cases",
     cmd.Rules: "_rules", cmd.SetState: "_state", cmd.Reset: "_reset", cmd.Undo: "_undo",
     cmd.Save: "_save", cmd.Continue: "_continue", cmd.Quit: "_quit",
+    cmd.Propose: "_propose", cmd.Accept: "_accept_proposal", cmd.Reject: "_reject",
 }
 
 
