@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -175,8 +176,10 @@ def _load_q(path: str, n_runs: int) -> np.ndarray:
     try:
         with np.load(path, allow_pickle=False) as data:
             q = np.asarray(data["q"], dtype=np.float64)
-    except (ValueError, KeyError, OSError) as err:
-        raise RuleError(f"not the Q-tables of a saved agent ({err})", path=path) from None
+    except (ValueError, KeyError, OSError, zipfile.BadZipFile, EOFError):
+        # numpy's own texts name pickles and `allow_pickle`: advice we never want to give
+        raise RuleError("not the Q-tables of a saved agent (not an .npz archive holding a "
+                        "numeric array 'q')", path=path) from None
     if q.ndim != 3 or q.shape[0] != n_runs or not np.isfinite(q).all():
         raise RuleError(f"expected finite (R, S, A) Q-tables for {n_runs} run(s), got shape "
                         f"{q.shape}", path=path)

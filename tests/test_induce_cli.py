@@ -200,6 +200,25 @@ def test_bad_agent_folders_are_errors_at_the_folder(tmp_path, capsys):
     assert "run 4 was not saved" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("content", [b"", b"x", b"PK\x03\x04garbage", bytes(range(256)),
+                                     "objects", "no q"])
+def test_a_damaged_q_table_file_is_an_error_at_the_file(tmp_path, capsys, content):
+    (tmp_path / "agent.json").write_text(json.dumps({
+        "format": "rdr-advice-agent", "version": 1, "kind": "q-table", "env": MC,
+        "agent": "uql", "seed": 0, "runs": [0], "episodes": 1, "config": {"bins": 20}}))
+    q_file = tmp_path / "q.npz"
+    if content == "objects":  # a pickled object array: never unpickled
+        np.savez(q_file, q=np.array([object()], dtype=object))
+    elif content == "no q":
+        np.savez(q_file, w=np.zeros(3))
+    else:
+        q_file.write_bytes(content)
+    assert main(["distil", "--agent", str(tmp_path), "--out", str(tmp_path / "x.rdr")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"{q_file}: error: not the Q-tables of a saved agent (not an .npz archive " \
+                  "holding a numeric array 'q')\n"
+
+
 def test_save_agent_is_refused_with_interactive(tmp_path, capsys):
     assert main(["train", "--env", MC, "--agent", "rule", "--episodes", "1", "--interactive",
                  "--save-agent", str(tmp_path)]) == 2
