@@ -18,7 +18,9 @@ def add_parser(sub) -> None:
         "experiment", help="reproduce one of the paper's experiments",
         description="Run (or resume) an experiment of the paper and write summary.json, one CSV "
         "per agent, PNG plots and report.md into --out. Finished runs are kept: re-running with "
-        "the same --out skips them.")
+        "the same --out skips them. One process at a time per folder (a second one is refused "
+        "while the first holds OUT/.lock), and the outputs describe this run's agents only "
+        "(other agents' CSVs and plots not drawn this time are removed; their run files stay).")
     parser.add_argument("name", metavar="NAME", help=f"one of: {', '.join(EXPERIMENTS)}")
     parser.add_argument("--config", dest="setup", metavar="NAME",
                         help="the experiment's named configuration: 'paper' (the default: the "
