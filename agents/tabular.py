@@ -145,6 +145,13 @@ class TrainingResult:
     (``train(greedy_every=N)``), ``greedy_at`` lists the numbers of finished training episodes
     after which each run played one greedy episode (no advice, no exploration, no learning),
     and ``greedy_steps`` / ``greedy_rewards`` (``(R, len(greedy_at))``) hold what they scored.
+
+    ``silence_log`` (informative advice, when logging was on): the trainer's *knowledge
+    silences*, the states where it was asked and gave no advice because it knows none is needed
+    (``Response.declined``), the first one per run and Q-table cell (as a persistent agent is
+    advised once per cell): one dict each, like an interaction's with ``"advice": None`` and
+    ``"kind": "declined"``. They are not interactions (``interactions`` does not count them) and
+    recording them changes nothing in training. ``None`` when not recorded.
     """
 
     runs: tuple[int, ...]
@@ -160,6 +167,7 @@ class TrainingResult:
     greedy_at: tuple[int, ...] = ()
     greedy_steps: np.ndarray | None = None
     greedy_rewards: np.ndarray | None = None
+    silence_log: list[dict] | None = None
 
     def __post_init__(self) -> None:
         if self.episodes_done is None:
@@ -191,6 +199,12 @@ class TrainingResult:
         atomic_write_text(path, "".join(json.dumps(record, sort_keys=True) + "\n"
                                         for record in self.interaction_log or ()))
 
+    def write_silences_jsonl(self, path) -> None:
+        """The knowledge silences (``silence_log``), one JSON object per line (empty when none
+        were recorded; written atomically)."""
+        atomic_write_text(path, "".join(json.dumps(record, sort_keys=True) + "\n"
+                                        for record in self.silence_log or ()))
+
 
 def _num(x: float) -> str:
     x = float(x)
@@ -205,7 +219,8 @@ class TabularAgent:
     unassisted or non-persistent agents (a :class:`NoAdvice`), else a persistent model of ``R``
     runs. ``user``: ``None`` for unassisted agents. ``ppr``: the reuse schedule (default: PPR
     with psi 0.8 decaying 0.05 per episode). ``log_interactions``: keep every interaction in the
-    result's ``interaction_log``. ``greedy_env``: a factory of the environments greedy
+    result's ``interaction_log``, and the user's knowledge silences in its ``silence_log``
+    (informative advice). ``greedy_env``: a factory of the environments greedy
     evaluation plays in (``greedy_env(ids)`` -> a :class:`BatchEnv` with one environment per
     id, seeded from the ``"greedy"`` streams).
     """
@@ -451,6 +466,9 @@ class TabularAgent:
         active = np.ones(R, dtype=bool)
         all_active = True
         log: list[dict] | None = [] if self.log_interactions else None
+        # knowledge silences, the first per run and cell (``silenced`` marks the cells logged)
+        silences: list[dict] | None = [] if log is not None and informative_advice else None
+        silenced = np.zeros(R * S, dtype=bool) if silences is not None else None
         no_cover = np.zeros(R, dtype=bool)
         reuse_code = np.full(R, SOURCE_REUSE, dtype=np.int64)
         answer = None
@@ -488,7 +506,8 @@ class TabularAgent:
                                   info={"config": asdict(cfg), "ppr": asdict(ppr.config),
                                         "advice_type": self.advice_type, "seed": self.seed,
                                         "batch_steps": batch_steps + t},
-                                  reuse_probability=reuse_probability, **greedy)
+                                  reuse_probability=reuse_probability,
+                                  silence_log=silences, **greedy)
 
         raw = env.reset()
         key = disc(raw)
@@ -548,6 +567,10 @@ class TabularAgent:
                                                        rules=rules)
                                 if uses_ppr_rates:
                                     ppr.advised(picked, entries)
+                        if silences is not None and response.declined is not None:
+                            self._log_silences(silences, silenced, response.declined, active,
+                                               all_active, cell, states, done_eps, ep_steps,
+                                               action, names)
                 elif evaluative_user:
                     ep_steps = g - ep_start
                     states = States.from_raw(raw, encoder, key=key)
@@ -693,6 +716,21 @@ class TabularAgent:
         if bonus is None and constant_reward is not None and constant_reward != 0.0:
             return reward  # reward + 0.0 would be the same array of nonzero rewards
         return reward + self.config.evaluation_reward * (0.0 if bonus is None else bonus)
+
+    def _log_silences(self, silences, silenced, declined, active, all_active, cell, states,
+                      episode, step, intended, names) -> None:
+        """Log the runs that ``declined`` in a cell not logged before for them (draws nothing)."""
+        new = declined if all_active else declined & active
+        if not count_true(new):
+            return
+        new = new & ~silenced[cell]
+        for i in new.nonzero()[0]:
+            i = int(i)
+            silenced[cell[i]] = True
+            silences.append({"run": self.runs[i], "episode": int(episode[i]),
+                             "step": int(step[i]), "state": states.case(i),
+                             "intended": names[int(intended[i])], "advice": None,
+                             "kind": "declined"})
 
     def _log(self, log, given, states, episode, step, intended, advice, rules, names,
              evaluative: bool = False) -> None:

@@ -7,10 +7,13 @@ hands over two or three rules. This experiment turns the first into the second:
 1. train ``state-full`` (mountain car) / ``state-avoid`` (the self-driving car): a persistent
    agent advised state by state by a simulated trainer whose knowledge is the world's full rule
    file (``mc-full.rdr`` / ``sc-avoid.rdr``), ``RUNS`` runs x ``EPISODES`` episodes, with the
-   interaction log;
-2. induce a rule file from run 0's log (:func:`rdr_advice.induce.induce`, at most
-   ``MAX_RULES`` rules) and measure it: its fidelity to the log, its coverage of the log and of
-   the state space, and its agreement with the trainer's own file on 100,000 uniform states;
+   interaction log and the trainer's knowledge silences (the states where it was asked and gave
+   no advice: ``TrainingResult.silence_log``);
+2. induce a rule file from run 0's log and silences (:func:`rdr_advice.induce.induce`, at
+   most ``MAX_RULES`` rules; the silences are the class ``none``) and measure it: its fidelity
+   to the log, its coverage of the log and of the state space, and its agreement with the
+   trainer's own file on 100,000 uniform states; where the trainer had silences, the same from
+   the advice alone (``--ignore-silences``), the deciding comparison;
 3. train a rule-based agent (``rule``) whose simulated trainer holds the *induced* file, and
    compare its learning and its interactions with ``rule-full`` / ``rule-avoid`` (the trainer
    holding the original file), with ``state-full`` / ``state-avoid`` and with ``uql``.
@@ -53,6 +56,29 @@ WORLDS = {
     "self-driving-car": ("rdr_advice/SelfDrivingCar-v0", "avoid", 5, 150),
 }
 MAX_RULES = 4
+#: the deciding control on the car: the trainer's own advice (SC-AVOID's, on every state) cut
+#: into the induced file's boxes (the box where both files advise but disagree, an obstacle close
+#: on the left with one on the right, split off with SC-AVOID's action), so it differs from
+#: ``rule-avoid`` in the shape of its rules only, and from ``rule-induced`` in advice only
+SAME_ADVICE = {"self-driving-car": """knowledge_base "sc-avoid-in-boxes"
+env "rdr_advice/SelfDrivingCar-v0"
+rule box_1: if right_front_close then turn_left
+  case { front: false, front_close: false, left_front: false, left_front_close: false,
+         right_front: false, right_front_close: true, left: false, right: false, speed: 2.0 }
+rule box_2: if left_front_close and not right_front_close and not right then turn_right
+  case { front: false, front_close: false, left_front: false, left_front_close: true,
+         right_front: false, right_front_close: false, left: false, right: false, speed: 2.0 }
+rule box_2b: if left_front_close and not right_front_close and right then turn_left
+  case { front: false, front_close: false, left_front: false, left_front_close: true,
+         right_front: false, right_front_close: false, left: false, right: true, speed: 2.0 }
+rule box_3: if not left_front_close and not right_front_close and left and not right
+  then turn_right
+  case { front: false, front_close: false, left_front: false, left_front_close: false,
+         right_front: false, right_front_close: false, left: true, right: false, speed: 2.0 }
+rule box_4: if not left_front_close and not right_front_close and right then turn_left
+  case { front: false, front_close: false, left_front: false, left_front_close: false,
+         right_front: false, right_front_close: false, left: false, right: true, speed: 2.0 }
+"""}
 
 
 def train(env_id: str, spec: AgentSpec, *, runs: int, episodes: int, seed: int,
@@ -81,6 +107,11 @@ def summary(name: str, result) -> str:
             f"interactions/run {inter.mean:7.1f} [{inter.lo:6.1f}, {inter.hi:6.1f}]")
 
 
+def _runs(result) -> str:
+    """Each run's mean steps over its last 10% of episodes (to compare runs one by one)."""
+    return " ".join(f"{m:.1f}" for m in final_means(result.steps))
+
+
 def run_world(world: str, *, runs: int, episodes: int, seed: int, out: str) -> None:
     env_id, level, _, _ = WORLDS[world]
     started = time.perf_counter()
@@ -89,35 +120,68 @@ def run_world(world: str, *, runs: int, episodes: int, seed: int, out: str) -> N
     state = train(env_id, resolve_agent(state_name), runs=runs, episodes=episodes, seed=seed,
                   log=True)
     log = [r for r in state.interaction_log if r["run"] == state.runs[0]]
+    quiet = [r for r in state.silence_log if r["run"] == state.runs[0]]
     schema = rdr_advice.loads("", env=env_id).schema
-    induction = induce([r["state"] for r in log], [r["advice"] for r in log], schema,
-                       config=InduceConfig(max_rules=MAX_RULES, seed=seed))
-    os.makedirs(out, exist_ok=True)
-    path = os.path.join(out, f"{world}-induced.rdr")
-    induction.kb.save(path)
     reference = load_knowledge(level, env_id)
-    report = induction.report
-    print(f"run 0's log: {len(log)} state-based interactions -> {len(induction.kb.rules)} "
-          f"rules ({path})")
-    print("\n".join("  " + line for line in induction.kb.dumps().splitlines()
-                    if line.startswith("rule ")))
-    print(f"fidelity to the log {100 * report.fidelity:.1f}% (covers {100 * report.covered:.1f}% "
-          f"of it); state space covered {100 * report.space.total:.1f}% "
-          f"({rule_name}'s file: {100 * rdr_advice.testing.coverage(reference).total:.1f}%); "
-          f"same advice as {rule_name}'s file on {100 * agreement(induction.kb, reference):.1f}% "
-          "of 100,000 uniform states")
+    os.makedirs(out, exist_ok=True)
+    print(f"run 0's log: {len(log)} state-based interactions, {len(quiet)} knowledge silences")
+    variants = {"rule-induced": quiet}
+    if quiet:
+        variants["rule-no-silences"] = []
+    paths = {}
+    for name, silences in variants.items():
+        rows = [r["state"] for r in log] + [r["state"] for r in silences]
+        actions = [r["advice"] for r in log] + [None] * len(silences)
+        induction = induce(rows, actions, schema,
+                           config=InduceConfig(max_rules=MAX_RULES, seed=seed))
+        suffix = "induced" if name == "rule-induced" else "induced-no-silences"
+        paths[name] = path = os.path.join(out, f"{world}-{suffix}.rdr")
+        induction.kb.save(path)
+        report = induction.report
+        print(f"{name}: {len(rows)} rows ({len(silences)} silences) -> "
+              f"{len(induction.kb.rules)} rules ({path})")
+        print("\n".join("  " + line for line in induction.kb.dumps().splitlines()
+                        if line.startswith("rule ")))
+        for region in induction.silent_regions:
+            print(f"  silent ({region.support} rows): {region.condition}")
+        silent = ("" if not report.silences else
+                  f", silent on {100 * report.silent:.1f}% of its {report.silences} silences")
+        print(f"  fidelity to the log {100 * report.fidelity:.1f}% (covers "
+              f"{100 * report.covered:.1f}% of it{silent}); state space covered "
+              f"{100 * report.space.total:.1f}% ({rule_name}'s file: "
+              f"{100 * rdr_advice.testing.coverage(reference).total:.1f}%); same advice as "
+              f"{rule_name}'s file on {100 * agreement(induction.kb, reference):.1f}% of "
+              "100,000 uniform states")
+    if world in SAME_ADVICE:
+        control = rdr_advice.loads(SAME_ADVICE[world])
+        paths["rule-same-advice"] = path = os.path.join(out, f"{world}-same-advice.rdr")
+        control.save(path)
+        print(f"rule-same-advice: {len(control.rules)} rules, the same advice as {rule_name}'s "
+              f"file on {100 * agreement(control, reference):.1f}% of 100,000 uniform states")
+    # where run 0's file and the trainer's differ on the states the trainer met (all runs)
+    met = ([r["state"] for r in state.interaction_log]
+           + [r["state"] for r in state.silence_log or ()])
+    induced_kb = rdr_advice.load(paths["rule-induced"], env=env_id)
+    differ = sum(induced_kb.classify(c).action != reference.classify(c).action for c in met)
+    print(f"rule-induced differs from {rule_name}'s file on {differ} of the {len(met)} states "
+          f"the trainer met in {runs} runs")
     results = {
-        "rule-induced": train(env_id, AgentSpec("rule", level, "informative"), runs=runs,
-                              episodes=episodes, seed=seed, rules=path),
+        name: train(env_id, AgentSpec("rule", level, "informative"), runs=runs,
+                    episodes=episodes, seed=seed, rules=path)
+        for name, path in paths.items()
+    }
+    results.update({
         rule_name: train(env_id, resolve_agent(rule_name), runs=runs, episodes=episodes,
                          seed=seed),
         state_name: state,
         "uql": train(env_id, resolve_agent("uql"), runs=runs, episodes=episodes, seed=seed),
-    }
+    })
     tail = max(1, episodes // 10)
     print(f"last {tail} episodes per run, mean over {runs} runs [95% interval]:")
     for name, result in results.items():
         print(summary(name, result))
+    for name, result in results.items():
+        print(f"  {name:<16} per run: {_runs(result)}")
     print(f"({time.perf_counter() - started:.0f} s)")
 
 

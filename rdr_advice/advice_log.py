@@ -1,4 +1,5 @@
-"""Reading a training's interaction log (``interactions.jsonl``) as rows for :mod:`.induce`.
+"""Reading a training's interaction log (``interactions.jsonl``) and its knowledge silences
+(``silences.jsonl``) as rows for :mod:`.induce`.
 
 ``rdr-advice train --out DIR`` writes one JSON object per line and interaction (see
 :meth:`agents.tabular.TrainingResult.write_jsonl`)::
@@ -15,6 +16,20 @@ with a suggestion for a misspelt name), an unknown action (at the value), evalua
 number: there is no action to learn); a log without any interaction is an error at the file
 (``PATH: error: ...``). Ranges are not checked (values from an environment may lie a float32
 rounding outside their feature's range). Blank lines are skipped.
+
+Knowledge silences: ``train --out DIR`` also writes ``silences.jsonl``, the states where the
+simulated trainer was there and asked and gave no advice because its knowledge needs none (the
+first such state per run and Q-table cell; see ``TrainingResult.silence_log``)::
+
+    {"advice": null, "episode": 0, "intended": "turn_left", "kind": "declined", "run": 0,
+     "state": {"front": false, ...}, "step": 0}
+
+They are not interactions: ``interactions.jsonl`` holds interactions only (its line count is
+the number of interactions), and a silence is evidence that a state needs *no advice*, which
+unavailability or a covered state is not. ``read_interactions(path, schema,
+silences=SILENCES)`` reads them into :attr:`AdviceLog.silences` (a record of either file with
+``"kind": "declined"`` is a silence, so a merged log reads the same); in the silences file every
+record must be one (``"kind": "declined"``, ``"advice"`` null or absent).
 """
 
 from __future__ import annotations
@@ -27,7 +42,10 @@ from dataclasses import dataclass
 from .errors import RuleError
 from .schema import FeatureSchema
 
-__all__ = ["AdviceLog", "read_interactions", "MAX_LINE_BYTES"]
+__all__ = ["AdviceLog", "read_interactions", "MAX_LINE_BYTES", "SILENCE_KIND"]
+
+#: the ``kind`` of a knowledge silence's record
+SILENCE_KIND = "declined"
 
 #: the longest line of a log that is read (a record is a few hundred bytes)
 MAX_LINE_BYTES = 1 << 20
@@ -36,27 +54,73 @@ MAX_LINE_BYTES = 1 << 20
 @dataclass(frozen=True)
 class AdviceLog:
     """The rows of an interaction log: ``rows`` (cases), ``actions`` (advised action names)
-    and ``lines`` (the 1-based line of each row), from the file ``path``."""
+    and ``lines`` (the 1-based line of each row), from the file ``path``; ``silences``: the
+    cases of the knowledge silences read with it (``silence_lines`` their lines, in the
+    silences file or in ``path``). ``len()`` counts the interactions only."""
 
     path: str
     rows: tuple[dict, ...]
     actions: tuple[str, ...]
     lines: tuple[int, ...]
+    silences: tuple[dict, ...] = ()
+    silence_lines: tuple[int, ...] = ()
 
     def __len__(self) -> int:
         return len(self.rows)
 
+    def training_rows(self, *, silences: bool = True) -> tuple[list[dict], list[str | None]]:
+        """``(rows, actions)`` for :func:`rdr_advice.induce.induce`: the interactions, then
+        (``silences=True``) the silences with the action ``None`` (no advice)."""
+        rows, actions = list(self.rows), list(self.actions)
+        if silences:
+            rows += self.silences
+            actions += [None] * len(self.silences)
+        return rows, actions
+
 
 def read_interactions(path: str | os.PathLike, schema: FeatureSchema, *,
-                      runs: Iterable[int] | None = None) -> AdviceLog:
+                      runs: Iterable[int] | None = None,
+                      silences: str | os.PathLike | None = None) -> AdviceLog:
     """The informative advice logged in ``path`` (see the module docstring), over ``schema``.
 
-    ``runs`` keeps only the records of those runs (``None``: all). Raises :class:`RuleError`
-    at the place of bad input and :class:`OSError` when the file cannot be read.
+    ``runs`` keeps only the records of those runs (``None``: all). ``silences``: a
+    ``silences.jsonl`` whose knowledge silences are read too (``None``: only those in
+    ``path``, if any). Raises :class:`RuleError` at the place of bad input and
+    :class:`OSError` when a file cannot be read.
     """
     name = os.fspath(path)
     wanted = None if runs is None else {int(r) for r in runs}
-    rows, actions, lines = [], [], []
+    rows, actions, lines, quiet, quiet_lines = [], [], [], [], []
+    for number, record, text in _records(name, wanted):
+        if record.get("kind") == SILENCE_KIND:
+            quiet.append(_silence(record, text, schema, name, number))
+            quiet_lines.append(number)
+            continue
+        case, action = _row(record, text, schema, name, number)
+        rows.append(case)
+        actions.append(action)
+        lines.append(number)
+    if silences is not None:
+        other = os.fspath(silences)
+        for number, record, text in _records(other, wanted):
+            if record.get("kind") != SILENCE_KIND:
+                raise RuleError(f"expected a knowledge silence (\"kind\": \"{SILENCE_KIND}\"), "
+                                f"got kind {record.get('kind')!r}; is this the silences.jsonl "
+                                "of rdr-advice train --out?", path=other, line=number, column=1,
+                                source_line=text.rstrip("\r\n"))
+            quiet.append(_silence(record, text, schema, other, number))
+            quiet_lines.append(number)
+    if not rows:
+        which = "" if wanted is None else f" of run(s) {', '.join(map(str, sorted(wanted)))}"
+        raise RuleError(f"no interactions{which} in the log: nothing to learn rules from (train "
+                        "with an assisted agent and --out, and keep the interaction log)",
+                        path=name)
+    return AdviceLog(name, tuple(rows), tuple(actions), tuple(lines), tuple(quiet),
+                     tuple(quiet_lines))
+
+
+def _records(name: str, wanted: set | None):
+    """``(line number, record, text)`` of each non-blank line of the run(s) ``wanted``."""
     with open(name, "rb") as handle:
         for number, raw in enumerate(_lines(handle, name), start=1):
             text = _decode(raw, name, number)
@@ -65,16 +129,7 @@ def read_interactions(path: str | os.PathLike, schema: FeatureSchema, *,
             record = _record(text, name, number)
             if wanted is not None and record.get("run") not in wanted:
                 continue
-            case, action = _row(record, text, schema, name, number)
-            rows.append(case)
-            actions.append(action)
-            lines.append(number)
-    if not rows:
-        which = "" if wanted is None else f" of run(s) {', '.join(map(str, sorted(wanted)))}"
-        raise RuleError(f"no interactions{which} in the log: nothing to learn rules from (train "
-                        "with an assisted agent and --out, and keep the interaction log)",
-                        path=name)
-    return AdviceLog(name, tuple(rows), tuple(actions), tuple(lines))
+            yield number, record, text
 
 
 def _lines(handle, name: str):
@@ -122,27 +177,34 @@ def _column(text: str, key: str, after: int = 0) -> int:
     return at + 1 if at >= 0 else 1
 
 
-def _row(record: dict, text: str, schema: FeatureSchema, name: str, number: int):
+def _error(text: str, name: str, number: int):
     line = text.rstrip("\r\n")
 
     def error(message: str, column: int, suggestion: str | None = None) -> RuleError:
         return RuleError(message, path=name, line=number, column=column, source_line=line,
                          suggestion=suggestion)
 
-    for key in ("state", "advice"):
-        if key not in record:
-            raise error(f"the interaction has no {key!r} (expected the records that train "
-                        "--out writes to interactions.jsonl)", 1)
-    state, advice = record["state"], record["advice"]
+    return error
+
+
+def _silence(record: dict, text: str, schema: FeatureSchema, name: str, number: int) -> dict:
+    """The case of a knowledge silence's record."""
+    error = _error(text, name, number)
+    if "state" not in record:
+        raise error("the silence has no 'state' (expected the records that train --out "
+                    "writes to silences.jsonl)", 1)
+    if record.get("advice") is not None:
+        raise error(f"a knowledge silence gives no advice ('advice' null), got "
+                    f"{record['advice']!r}", _column(text, "advice"))
+    return _state(record["state"], text, schema, error)
+
+
+def _state(state, text: str, schema: FeatureSchema, error) -> dict:
+    """The record's ``state`` checked as a case of ``schema``."""
     state_at = _column(text, "state")
     if not isinstance(state, dict):
         raise error(f"'state' must be an object of feature values, got "
                     f"{type(state).__name__}", state_at)
-    if isinstance(advice, (int, float)) and not isinstance(advice, bool):
-        raise error("this is evaluative advice (a judgement, not an action); rules can be "
-                    "induced from informative advice only", _column(text, "advice"))
-    if not isinstance(advice, str):
-        raise error(f"'advice' must be an action name, got {advice!r}", _column(text, "advice"))
     for key in state:
         if key not in schema:
             try:
@@ -150,13 +212,31 @@ def _row(record: dict, text: str, schema: FeatureSchema, name: str, number: int)
             except RuleError as err:
                 raise error(err.message, _column(text, key, state_at), err.suggestion) from None
     try:
-        case = schema.check(state, strict_range=False)
+        return schema.check(state, strict_range=False)
     except RuleError as err:
         missing = [f for f in schema.names if f not in state]
         where = state_at if missing else next(
             (_column(text, f, state_at) for f in schema.names if f"{f!r}" in err.message),
             state_at)
         raise error(err.message, where, err.suggestion) from None
+
+
+def _row(record: dict, text: str, schema: FeatureSchema, name: str, number: int):
+    error = _error(text, name, number)
+    for key in ("state", "advice"):
+        if key not in record:
+            raise error(f"the interaction has no {key!r} (expected the records that train "
+                        "--out writes to interactions.jsonl)", 1)
+    state, advice = record["state"], record["advice"]
+    if not isinstance(state, dict):
+        raise error(f"'state' must be an object of feature values, got "
+                    f"{type(state).__name__}", _column(text, "state"))
+    if isinstance(advice, (int, float)) and not isinstance(advice, bool):
+        raise error("this is evaluative advice (a judgement, not an action); rules can be "
+                    "induced from informative advice only", _column(text, "advice"))
+    if not isinstance(advice, str):
+        raise error(f"'advice' must be an action name, got {advice!r}", _column(text, "advice"))
+    case = _state(state, text, schema, error)
     if advice not in schema.actions:
         try:
             schema.action_index(advice)

@@ -2,7 +2,10 @@
 
 :func:`induce` learns a rule file in the rule language from feature rows (cases), the action
 advised in each (a trainer's advice, or a policy's greedy action) and optional weights, over a
-:class:`~rdr_advice.schema.FeatureSchema`:
+:class:`~rdr_advice.schema.FeatureSchema`. A row whose action is ``None`` is a *silence*: a
+state where the trainer was there and asked and gave no advice (a knowledge silence of the
+training's ``silences.jsonl``); silences are a class of their own, ``none``, so the file stays
+silent where the trainer did instead of stretching a neighbouring rule over it:
 
 1. **Learn.** scikit-learn's :class:`~sklearn.tree.DecisionTreeClassifier` (best-first growth,
    ``max_leaf_nodes`` leaves, every leaf holding at least ``min_share`` of the weight) on the
@@ -18,9 +21,15 @@ advised in each (a trainer's advice, or a policy's greedy action) and optional w
    both values of a Boolean, enum value sets), are merged; bounds at or past a feature's range
    are dropped; a chain ``a < x <= b`` replaces two bounds. Rules that explain (cover and agree
    with) less than ``min_share`` of the log's weight are dropped: no advice there.
+   At most ``max_rules`` rules are kept (most explained weight first). The boxes whose
+   majority is the silences become no rule: the file's default, ``none``, is the trainer's
+   silence there (a top-level ``then none`` rule would change no conclusion, and
+   :meth:`KnowledgeBase.refine` refuses one as "nothing to refine"); they are reported as the
+   file's *silent regions* (:attr:`Induction.silent_regions`).
 4. **Choose the size.** Trees of 2, 3, ... leaves are learned, and the one whose simplified
-   file agrees best with the log overall (weighted, no advice counting as disagreement) with at
-   most ``max_rules`` rules is kept (ties: fewer rules, then fewer leaves).
+   file agrees best with the log overall (weighted; a row with advice agrees where the file
+   gives its action, a silence where the file gives none) with at most ``max_rules`` rules is
+   kept (ties: fewer rules, then fewer leaves).
 5. **Write.** Each box becomes a top-level rule ``rule NAME: if CONDITION then ACTION``; the
    rules are disjoint, so their order does not change any classification, and they are written
    in review order (most explained weight first). Each rule's cornerstone is a real row of the
@@ -32,8 +41,9 @@ advised in each (a trainer's advice, or a policy's greedy action) and optional w
    canonical text reloads to an equal knowledge base.
 
 :func:`evaluate` measures any knowledge base against a log: fidelity (weighted agreement of
-``classify`` with the log's actions over the rows it gives advice for, and over all rows),
-coverage of the log and of the schema's state space (:func:`rdr_advice.testing.coverage`), and
+``classify`` with the log's actions over the rows it gives advice for, and over all rows; a
+silence agrees where the file gives no advice), the share of the silences it keeps, coverage
+of the log and of the schema's state space (:func:`rdr_advice.testing.coverage`), and
 per-rule support and accuracy. :func:`review_order` lists a file's rules with their cornerstone
 and meta in the order a person should review them (the REPL's ``propose`` walks it).
 
@@ -124,7 +134,9 @@ class FidelityReport:
     none). ``fidelity``: the weighted share of all rows whose logged action the file gives (a
     row without advice counts as disagreement), so ``fidelity = covered * fidelity_covered``.
     ``space``: the file's :class:`~rdr_advice.testing.Coverage` of the schema's state space
-    (exact). ``rules``: per rule, in the file's order.
+    (exact). ``rules``: per rule, in the file's order. ``silences``: the log's rows without
+    advice (action ``None``); ``silent``: the weighted share of them where the file gives no
+    advice either (``nan`` when the log has none).
     """
 
     rows: int
@@ -134,12 +146,16 @@ class FidelityReport:
     fidelity: float
     space: object
     rules: tuple[RuleStats, ...]
+    silences: int = 0
+    silent: float = math.nan
 
     def to_dict(self) -> dict:
         nan = math.isnan(self.fidelity_covered)
         return {"rows": self.rows, "weight": self.weight, "covered": self.covered,
                 "fidelity_covered": None if nan else self.fidelity_covered,
-                "fidelity": self.fidelity, "space_covered": self.space.total,
+                "fidelity": self.fidelity, "silences": self.silences,
+                "silent": None if math.isnan(self.silent) else self.silent,
+                "space_covered": self.space.total,
                 "space_per_action": dict(self.space.per_action),
                 "rules": [r.to_dict() for r in self.rules]}
 
@@ -149,6 +165,9 @@ class FidelityReport:
         lines = [f"{len(self.rules)} rule(s); fidelity to the {label}: {100 * self.fidelity:.1f}% "
                  f"of {self.rows} row(s) ({fc} of the {100 * self.covered:.1f}% it covers); "
                  f"state space covered: {100 * self.space.total:.1f}%"]
+        if self.silences:
+            lines[0] += (f"; silent on {100 * self.silent:.1f}% of the "
+                         f"{self.silences} silence(s)")
         width = max([len("rule")] + [len(r.name) for r in self.rules])
         lines.append(f"  {'rule':<{width}}  {'support':>7}  {'share':>6}  {'accuracy':>8}  "
                      "condition -> action")
@@ -193,6 +212,11 @@ class Induction:
     config: InduceConfig = field(default_factory=InduceConfig)
     leaves: int = 1
     """The number of leaves of the tree the file was made from."""
+    silent_regions: tuple[RuleStats, ...] = ()
+    """The tree's boxes of silences, where the file gives no advice (its default): per box,
+    ``name`` ``"(silent)"``, ``action`` ``None``, the ``condition``, the log rows in it
+    (``support``), their weight ``share`` and the weighted share of silences among them
+    (``accuracy``); most explained weight first. Empty for a log without silences."""
 
     @property
     def text(self) -> str:
@@ -206,7 +230,9 @@ def induce(rows: Sequence[Mapping], actions: Sequence[str], schema: FeatureSchem
            config: InduceConfig | None = None) -> Induction:
     """Learn a rule file from ``rows`` (cases: feature name -> value), the ``actions`` (names
     of ``schema.actions``) taken or advised in them and optional non-negative ``weights`` (one
-    per row; default 1). See the module docstring for the method.
+    per row; default 1). An action ``None`` (or ``"none"``) marks a silence: the trainer was
+    asked there and gave no advice; silences are learnt as the class ``none``. See the module
+    docstring for the method.
 
     The file declares its ``features`` and ``actions`` (it names no environment), so it
     loads on its own and with ``env=`` or ``schema=`` of the same schema. Rows with weight 0 are ignored. Raises :class:`RuleError` for a row that is not a case of
@@ -224,17 +250,19 @@ def induce(rows: Sequence[Mapping], actions: Sequence[str], schema: FeatureSchem
     best = None
     for leaves in range(2, max(2, most) + 1):
         tree = _fit(data, leaves, config.min_share, int(seeds[leaves]))
-        boxes = _select(_simplify(_leaf_boxes(tree, data), data), data, config)
+        simplified = _simplify(_leaf_boxes(tree, data), data)
+        boxes = _select(simplified, data, config)
         score = _agreement(boxes, data)
         key = (-round(score, 12), len(boxes), leaves)
         if best is None or key < best[0]:
-            best = (key, boxes, leaves)
+            best = (key, boxes, leaves, simplified)
         if tree.get_n_leaves() < leaves:  # the tree cannot grow further
             break
-    _, boxes, leaves = best
+    _, boxes, leaves, simplified = best
     kb = _build(boxes, data, schema, config)
     report = evaluate(kb, data.rows, data.actions, data.weights)
-    return Induction(kb, report, tuple(review_order(kb)), config, leaves)
+    return Induction(kb, report, tuple(review_order(kb)), config, leaves,
+                     _silent_regions(simplified, data))
 
 
 def evaluate(kb: KnowledgeBase, rows: Sequence[Mapping], actions: Sequence[str], weights=None
@@ -250,7 +278,7 @@ def evaluate(kb: KnowledgeBase, rows: Sequence[Mapping], actions: Sequence[str],
     names = [r.name for r in kb.rules]
     index = {name: i for i, name in enumerate(names)}
     concluded = np.full(data.n, -1, dtype=np.int64)
-    given = np.full(data.n, -1, dtype=np.int64)
+    given = np.full(data.n, data.none, dtype=np.int64)  # the label of no advice
     for i, case in enumerate(data.rows):
         conclusion = kb.classify(case)
         if conclusion.rule is not None:
@@ -260,23 +288,28 @@ def evaluate(kb: KnowledgeBase, rows: Sequence[Mapping], actions: Sequence[str],
     w = data.weights
     total = float(w.sum())
     agree = given == data.labels
-    covered_w = float(w[given >= 0].sum())
+    covering = given != data.none
+    covered_w = float(w[covering].sum())
     agree_w = float(w[agree].sum())
+    quiet = data.labels == data.none
+    quiet_w = float(w[quiet].sum())
     stats = []
     for i, rule in enumerate(kb.rules):
         mine = concluded == i
         share_w = float(w[mine].sum())
         right = mine & (data.labels == (kb.schema.action_index(rule.action)
-                                        if rule.action is not None else -1))
+                                        if rule.action is not None else data.none))
         accuracy = float(w[right].sum()) / share_w if share_w > 0 else math.nan
         stats.append(RuleStats(rule.name, rule.action, rule.condition.text(),
                                int(mine.sum()), share_w / total if total > 0 else 0.0, accuracy))
     return FidelityReport(
         rows=data.n, weight=total,
         covered=covered_w / total if total > 0 else 0.0,
-        fidelity_covered=agree_w / covered_w if covered_w > 0 else math.nan,
+        fidelity_covered=(float(w[agree & covering].sum()) / covered_w if covered_w > 0
+                          else math.nan),
         fidelity=agree_w / total if total > 0 else 0.0,
-        space=coverage(kb), rules=tuple(stats))
+        space=coverage(kb), rules=tuple(stats), silences=int(quiet.sum()),
+        silent=float(w[quiet & agree].sum()) / quiet_w if quiet_w > 0 else math.nan)
 
 
 def review_order(kb: KnowledgeBase) -> list[InducedRule]:
@@ -315,7 +348,7 @@ class _Column:
 class _Data:
     schema: FeatureSchema
     rows: list[dict]
-    labels: np.ndarray      # action indices
+    labels: np.ndarray      # action indices; ``none`` (= the number of actions) for silences
     weights: np.ndarray
     x: np.ndarray           # (n, columns) float64
     columns: list[_Column]
@@ -326,8 +359,17 @@ class _Data:
         return len(self.rows)
 
     @property
-    def actions(self) -> list[str]:
-        return [self.schema.actions[i] for i in self.labels]
+    def none(self) -> int:
+        """The label of a silence (no advice): one past the schema's actions."""
+        return len(self.schema.actions)
+
+    def action_name(self, label: int) -> str | None:
+        """The action of a label (``None`` for a silence)."""
+        return None if label == self.none else self.schema.actions[label]
+
+    @property
+    def actions(self) -> list[str | None]:
+        return [self.action_name(i) for i in self.labels]
 
     @classmethod
     def make(cls, rows, actions, schema, weights, *, keep_zero: bool = False) -> "_Data":
@@ -345,6 +387,9 @@ class _Data:
                 raise RuleError(f"row {i}: {err.message}", suggestion=err.suggestion) from None
         labels = np.empty(len(actions), dtype=np.int64)
         for i, action in enumerate(actions):
+            if action is None or action == "none":  # a silence: no advice
+                labels[i] = len(schema.actions)
+                continue
             if not isinstance(action, str):
                 raise RuleError(f"row {i}: the action must be an action name, got {action!r}")
             try:
@@ -428,8 +473,8 @@ def _fit(data: _Data, leaves: int, min_share: float, random_state: int):
 
 def _majority(data: _Data, rows: np.ndarray) -> int:
     counts = np.bincount(data.labels[rows], weights=data.weights[rows],
-                         minlength=len(data.schema.actions))
-    return int(np.argmax(counts))  # the first action on ties
+                         minlength=data.none + 1)
+    return int(np.argmax(counts))  # the first action on ties, no advice last
 
 
 def _leaf_boxes(tree, data: _Data) -> list[_Box]:
@@ -575,19 +620,43 @@ def _explained(box: _Box, data: _Data) -> float:
 
 
 def _select(boxes: list[_Box], data: _Data, config: InduceConfig) -> list[_Box]:
-    """The boxes that explain at least ``min_share`` of the weight, most explained first, at
-    most ``max_rules`` of them."""
+    """The advising boxes (not the silences') that explain at least ``min_share`` of the
+    weight, most explained first, at most ``max_rules`` of them."""
     total = float(data.weights.sum())
     scored = [(-_explained(b, data), b.action, _condition_text(b, data.schema), b)
-              for b in boxes]
+              for b in boxes if b.action != data.none]
     kept = [item for item in scored if -item[0] >= config.min_share * total and -item[0] > 0]
     kept.sort(key=lambda item: item[:3])
     return [item[3] for item in kept[:config.max_rules]]
 
 
-def _agreement(boxes: list[_Box], data: _Data) -> float:
+def _silent_regions(boxes: list[_Box], data: _Data) -> tuple[RuleStats, ...]:
+    """The boxes of silences as :class:`RuleStats` (see :attr:`Induction.silent_regions`)."""
     total = float(data.weights.sum())
-    return sum(_explained(b, data) for b in boxes) / total
+    out = []
+    for b in boxes:
+        if b.action != data.none:
+            continue
+        weight = float(data.weights[b.rows].sum())
+        out.append((-_explained(b, data), _condition_text(b, data.schema),
+                    RuleStats("(silent)", None, _condition_text(b, data.schema),
+                              int(b.rows.size), weight / total,
+                              _explained(b, data) / weight if weight > 0 else math.nan)))
+    return tuple(item[2] for item in sorted(out, key=lambda item: item[:2]))
+
+
+def _agreement(boxes: list[_Box], data: _Data) -> float:
+    """The weighted share of the rows the file of ``boxes`` agrees with: the rows with advice
+    that an advising box explains, and the silences outside every advising box (stop rules
+    change nothing: the default is no advice)."""
+    total = float(data.weights.sum())
+    silent = data.labels == data.none
+    agree = float(data.weights[silent].sum())
+    for b in boxes:
+        if b.action != data.none:
+            inside = b.rows[silent[b.rows]]
+            agree += _explained(b, data) - float(data.weights[inside].sum())
+    return agree / total
 
 
 # -- text and knowledge base ----------------------------------------------------------------

@@ -1,7 +1,8 @@
 """``rdr-advice induce LOG (--env ID | --schema FILE) --out FILE.rdr``: rules from logged advice.
 
     rdr-advice induce LOG (--env ID | --schema FILE) --out FILE.rdr [--max-rules N]
-                      [--min-share F] [--seed S] [--run R ...] [--json]
+                      [--min-share F] [--seed S] [--run R ...]
+                      [--silences FILE | --ignore-silences] [--json]
 
 Reads a training's ``interactions.jsonl`` (``rdr-advice train --out DIR``), learns a small rule
 file from the states and the advised actions (:func:`rdr_advice.induce.induce`), writes it
@@ -10,7 +11,14 @@ log, the file's fidelity to the log and what it covers of the log and of the sta
 (``--json``: the report as one JSON object). The features come from an environment
 (``--env``) or from ``--schema FILE``: a rule file that declares ``features`` and ``actions``
 (or names an ``env``), or a JSON file of :meth:`FeatureSchema.to_dict`. ``--run R`` (repeat
-it) keeps the advice of those runs only. Bad input is ``PATH:LINE:COL: error: ...`` (exit 2).
+it) keeps the advice of those runs only.
+
+The trainer's knowledge silences (the states where it was asked and gave no advice) are learnt
+as the class ``none``, so the file stays silent where the trainer did: they are read from
+``--silences FILE``, by default from the ``silences.jsonl`` beside ``LOG`` when there is one
+(``train --out`` writes it), and from any record of ``LOG`` with ``"kind": "declined"``.
+``--ignore-silences`` learns from the advice alone. Bad input is ``PATH:LINE:COL: error: ...``
+(exit 2).
 """
 
 from __future__ import annotations
@@ -22,7 +30,7 @@ import os
 from ..errors import ConfigError, RuleError
 
 __all__ = ["add_parser", "run", "add_induce_arguments", "induce_config", "load_schema",
-           "print_report"]
+           "print_report", "silences_path"]
 
 
 def add_induce_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,6 +61,12 @@ def add_parser(sub) -> None:
                         help="seed of the tree's tie-breaking (default 0)")
     parser.add_argument("--run", type=int, action="append", metavar="R",
                         help="keep the advice of run R only (repeat for several)")
+    quiet = parser.add_mutually_exclusive_group()
+    quiet.add_argument("--silences", metavar="FILE",
+                       help="the trainer's knowledge silences, learnt as 'none' (default: the "
+                            "silences.jsonl beside LOG, if any)")
+    quiet.add_argument("--ignore-silences", action="store_true",
+                       help="learn from the advice only, not from the trainer's silences")
     parser.set_defaults(handler=run)
 
 
@@ -98,14 +112,21 @@ def load_schema(args: argparse.Namespace):
 def print_report(induction, out: str, *, label: str, as_json: bool, extra: dict | None = None
                  ) -> None:
     """The report of an induction written to ``out`` (text or JSON)."""
+    silent = induction.silent_regions
     if as_json:
         data = {"out": out, "leaves": induction.leaves, **(extra or {}),
-                **induction.report.to_dict()}
+                **induction.report.to_dict(),
+                "silent_regions": [r.to_dict() for r in silent]}
         print(json.dumps(data, indent=2))
         return
     print(f"wrote {out}: {len(induction.kb.rules)} rule(s) from a tree of {induction.leaves} "
           "leaves")
     print(induction.report.format(label=label))
+    if silent:
+        print("silent where the trainer was (no rule: the default gives no advice):")
+        for r in silent:
+            print(f"  {r.support:>7} row(s) {100 * r.share:5.1f}%, {100 * r.accuracy:5.1f}% "
+                  f"silences  {r.condition}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -116,8 +137,26 @@ def run(args: argparse.Namespace) -> int:
     schema = load_schema(args)
     if os.path.isdir(args.log):
         raise RuleError("is a folder; give its interactions.jsonl", path=args.log)
-    log = read_interactions(args.log, schema, runs=args.run)
-    induction = induce(log.rows, log.actions, schema, config=config)
+    silences = silences_path(args)
+    log = read_interactions(args.log, schema, runs=args.run, silences=silences)
+    rows, actions = log.training_rows(silences=not args.ignore_silences)
+    induction = induce(rows, actions, schema, config=config)
     induction.kb.save(args.out)
-    print_report(induction, args.out, label="log", as_json=args.json)
+    print_report(induction, args.out, label="log", as_json=args.json,
+                 extra={"interactions": len(log), "silences_file": silences})
     return 0
+
+
+def silences_path(args: argparse.Namespace) -> str | None:
+    """The silences file to read: ``--silences``, else the ``silences.jsonl`` beside the log
+    when it exists; ``None`` with ``--ignore-silences``."""
+    if args.ignore_silences:
+        return None
+    if args.silences is not None:
+        if not os.path.isfile(args.silences):
+            raise RuleError("no such silences file (train --out writes silences.jsonl beside "
+                            "interactions.jsonl)", path=args.silences)
+        return args.silences
+    beside = os.path.join(os.path.dirname(args.log), "silences.jsonl")
+    return beside if os.path.isfile(beside) and os.path.abspath(beside) != os.path.abspath(
+        args.log) else None

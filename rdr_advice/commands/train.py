@@ -16,7 +16,10 @@ optimistic accuracy and availability unless ``--accuracy`` / ``--availability`` 
 
 With ``--out DIR`` it writes ``episodes.csv`` (``run,episode,steps,reward,interactions,reuses``),
 ``interactions.jsonl`` (one JSON object per interaction: run, episode, step, state features,
-intended action, advice, source and the handed-over rule) and ``config.json`` (what was run).
+intended action, advice, source and the handed-over rule), ``silences.jsonl`` (the simulated
+trainer's knowledge silences: the states where it was asked and gave no advice, the first per
+run and Q-table cell, ``"advice": null, "kind": "declined"``; not interactions, and empty for
+the robot's DQN and for a person) and ``config.json`` (what was run).
 It prints a one-line summary. Bad option values are reported as errors (exit 2). Stopped by
 Ctrl-C it exits 130; with ``--out`` it first writes the episodes that finished (``config.json``
 then says ``"stopped": true`` and each run's ``"episodes_done"``).
@@ -218,14 +221,15 @@ def _save_agent(args, spec, result, episodes: int) -> None:
 
 
 def write_training_outputs(out, result, config: dict) -> None:
-    """``episodes.csv``, ``interactions.jsonl`` and ``config.json`` (``config``) of a training
-    ``result`` into the folder ``out``, each written atomically (``train`` and ``train
-    --interactive`` alike)."""
+    """``episodes.csv``, ``interactions.jsonl``, ``silences.jsonl`` and ``config.json``
+    (``config``) of a training ``result`` into the folder ``out``, each written atomically
+    (``train`` and ``train --interactive`` alike)."""
     from ..store import atomic_write_text
 
     os.makedirs(out, exist_ok=True)
     result.write_csv(os.path.join(out, "episodes.csv"))
     result.write_jsonl(os.path.join(out, "interactions.jsonl"))
+    result.write_silences_jsonl(os.path.join(out, "silences.jsonl"))
     atomic_write_text(os.path.join(out, "config.json"),
                       json.dumps(config, indent=2, sort_keys=True, default=str) + "\n")
 

@@ -12,7 +12,9 @@ On each step an agent shows its users a :class:`Query` for a batch of runs (row 
 ``query.covered`` says where the agent's advice model already answers for the state (informative)
 or the state-action pair (evaluative): users of a persistent agent stay silent there. A response
 counts as an *interaction* exactly where ``response.given`` is true; reusing stored advice never
-counts.
+counts. ``response.declined`` marks a *knowledge silence*: the user was there and was asked (not
+covered) but knows that the state needs no advice; it is not an interaction, and it differs from
+not being there (unavailable) or not being asked (covered), which say nothing about the state.
 
 Randomness: a simulated user declares ``uniforms_per_step``; the agent hands it that many
 uniforms per run and step (``u`` of shape ``(n, uniforms_per_step)``) drawn from each run's own
@@ -90,6 +92,12 @@ class Response(NamedTuple):
     (:attr:`User.reports_true_action`), the action its oracle meant where it advised, before
     the accuracy noise made ``action`` a wrong one (``-1`` where not given); an agent that keeps
     the trainer's true action ([SEN] code) stores this one.
+    ``declined``: ``(n,)`` bool or ``None``: where the user was available and asked (the agent's
+    model did not cover the state) and gave no advice because its knowledge has none for the
+    state (a *knowledge silence*, evidence that the state needs no advice); never true where
+    ``given`` is. ``None`` (the default, and every user that does not tell) means no row is
+    known to be a knowledge silence. Agents log it (``TrainingResult.silence_log``); it changes
+    nothing in training.
     """
 
     given: np.ndarray
@@ -97,6 +105,7 @@ class Response(NamedTuple):
     evaluation: np.ndarray
     rules: Mapping[int, HandedRule] = _NO_RULES
     true_action: np.ndarray | None = None
+    declined: np.ndarray | None = None
 
     @classmethod
     def silent(cls, n: int) -> "Response":

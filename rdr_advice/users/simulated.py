@@ -15,6 +15,11 @@ A :class:`StateUser` advises one state at a time. At each step, for each run ind
    ``report_true_action=True`` adds the oracle's own action (before the accuracy noise) to
    informative responses as ``Response.true_action``.
 
+Where it was asked (available, not covered) but its oracle knows nothing, the response marks
+the row ``declined`` (a *knowledge silence*: the trainer was there and knows the state needs no
+advice); an oracle that is ``complete`` never declines. Marking draws nothing and changes no
+answer.
+
 An :class:`Oracle` is anything that names the advised action for a batch of states;
 :class:`KnowledgeOracle` is the knowledge of a rule base limited to where it concludes (the
 state-based users MC-FULL, HALF, QUARTER, MIDDLE and SC-AVOID: the same knowledge as the
@@ -159,17 +164,24 @@ class StateUser(User):
         if not count_true(asked):
             return Response.silent(query.states.n)
         oracle = self.oracle.actions(query.states)
-        given = asked if self.oracle.complete else asked & (oracle >= 0)
+        if self.oracle.complete:
+            given, declined = asked, None
+        else:  # asked where the oracle knows nothing: a knowledge silence
+            given = asked & (oracle >= 0)
+            declined = np.greater(asked, given)
         silent = Response.silent(query.states.n)
         if self.advice_type == EVALUATIVE:
             agrees = np.asarray(query.intended) == oracle
             sign = np.where(agrees, 1.0, -1.0) if first is None else np.where(agrees, first, second)
-            return Response(given, silent.action, np.where(given, sign, silent.evaluation))
+            return Response(given, silent.action, np.where(given, sign, silent.evaluation),
+                            declined=declined)
         if first is None:
             advised = oracle
         else:  # the other action skips the oracle's: uniform over the others
             advised = np.where(first, oracle, second + (second >= oracle))
         if self.reports_true_action:
             return Response(given, np.where(given, advised, silent.action), silent.evaluation,
-                            true_action=np.where(given, oracle, silent.action))
-        return Response(given, np.where(given, advised, silent.action), silent.evaluation)
+                            true_action=np.where(given, oracle, silent.action),
+                            declined=declined)
+        return Response(given, np.where(given, advised, silent.action), silent.evaluation,
+                        declined=declined)
