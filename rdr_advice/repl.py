@@ -15,14 +15,24 @@ Errors in a command are shown by the session's reply (the line, a caret under th
 message) and the prompt comes back.
 
 When standard input is not a terminal (a pipe, a script), a plain line reader takes the place of
-prompt_toolkit, with the same prompt and commands. This module is the only one of ``rdr_advice``
+prompt_toolkit, with the same prompt and commands.
+
+With an ``inbox`` (the web view's :class:`~rdr_advice.web.Exchange`), the prompt also takes the
+lines posted by a second front end during the pause: it waits for whichever comes first, a typed
+line or a posted one, runs either with ``Session.execute`` on this thread (so the session is
+never used from two threads), echoes a posted line as ``web> LINE`` with its reply, and tells the
+inbox every reply (``answered``); what was being typed when a posted line came stays in the
+prompt. The inbox is told when the pause opens and closes (``opened``, ``closed``). This module is the only one of ``rdr_advice``
 that imports prompt_toolkit; the commands import it lazily.
 """
 
 from __future__ import annotations
 
+import asyncio
 import os
+import queue
 import sys
+import threading
 from pathlib import Path
 from typing import TextIO
 
@@ -31,7 +41,7 @@ from prompt_toolkit.completion import Completer, Completion
 from prompt_toolkit.history import FileHistory, History, InMemoryHistory
 from prompt_toolkit.shortcuts import CompleteStyle
 
-from .session import QUIT, Outcome, Session
+from .session import QUIT, Outcome, Reply, Session
 
 __all__ = ["Repl", "SessionCompleter", "PROMPT", "default_history_path"]
 
@@ -71,13 +81,20 @@ class Repl:
     a file path, a prompt_toolkit :class:`History`, or ``None`` for an in-memory one. ``plain``
     forces (``True``) or forbids (``False``) the plain line reader; by default it is used when no
     ``input`` is given and standard input is not a terminal. ``plain_input`` is the text stream
-    the plain reader reads (default ``sys.stdin``).
+    the plain reader reads (default ``sys.stdin``). ``inbox`` (optional): a second front end's
+    posted lines (see the module docstring): an object with ``opened()``, ``closed()``,
+    ``take(timeout)`` (a posted item with ``line`` and ``source``, or ``None``) and
+    ``answered(line, reply, posted)``.
     """
 
     def __init__(self, session: Session, *, input=None, output=None,
                  stream: TextIO | None = None, history: str | os.PathLike | History | None = None,
-                 plain: bool | None = None, plain_input: TextIO | None = None) -> None:
+                 plain: bool | None = None, plain_input: TextIO | None = None,
+                 inbox=None) -> None:
         self.session = session
+        self.inbox = inbox
+        self._typed_ahead = ""  # what was being typed when a posted line ended the prompt
+        self._plain_lines: queue.Queue | None = None  # the plain reader's lines, with an inbox
         self.stream = stream
         if plain is None:
             plain = input is None and not _is_tty(sys.stdin)
@@ -113,6 +130,15 @@ class Repl:
         """
         if banner:
             self.write(banner)
+        if self.inbox is None:
+            return self._run(interrupted)
+        self.inbox.opened()
+        try:
+            return self._run(interrupted)
+        finally:
+            self.inbox.closed()
+
+    def _run(self, interrupted: bool) -> Outcome:
         interrupts = 1 if interrupted else 0
         while True:
             try:
@@ -129,18 +155,25 @@ class Repl:
                 self.write(self.session.closing_summary())
                 return Outcome(QUIT)
             interrupts = 0
+            posted = None
+            if not isinstance(line, str):  # a line posted by the inbox's front end
+                posted, line = line, line.line
+                self.write(f"{posted.source}> {line}")
             try:
                 reply = self.session.execute(line)
             except Exception as err:  # a bug must not end the session: changes are saved
-                self.write(f"internal error: {type(err).__name__}: {err} (the session goes on; "
-                           "every accepted change is saved)")
-                continue
+                reply = Reply(f"internal error: {type(err).__name__}: {err} (the session goes "
+                              "on; every accepted change is saved)", error=True)
             if reply.text:
                 self.write(reply.text)
+            if self.inbox is not None:
+                self.inbox.answered(line, reply, posted)
             if reply.outcome is not None:
                 return reply.outcome
 
-    def _read(self) -> str:
+    def _read(self):
+        if self.inbox is not None:
+            return self._read_either()
         if self._prompt is not None:
             return self._prompt.prompt()
         stream = self.stream if self.stream is not None else sys.stdout
@@ -153,6 +186,67 @@ class Repl:
         if not _is_tty(source):
             stream.write(line if line.endswith("\n") else line + "\n")  # echo, for transcripts
         return line.rstrip("\n")
+
+    # -- with an inbox: a typed line or a posted one, whichever comes first ------------------
+    def _read_either(self):
+        """The next typed line (a ``str``) or posted item, whichever comes first."""
+        if self._prompt is not None:
+            return asyncio.run(self._prompt_or_posted())
+        stream = self.stream if self.stream is not None else sys.stdout
+        stream.write(PROMPT)
+        stream.flush()
+        source = self.plain_input if self.plain_input is not None else sys.stdin
+        if self._plain_lines is None:
+            self._plain_lines = queue.Queue()
+            threading.Thread(target=_read_lines, args=(source, self._plain_lines),
+                             name="rdr-advice-stdin", daemon=True).start()
+        while True:
+            posted = self.inbox.take(0.05)
+            if posted is not None:
+                stream.write("\n")
+                return posted
+            try:
+                line = self._plain_lines.get_nowait()
+            except queue.Empty:
+                continue
+            if line is None:
+                self._plain_lines.put(None)  # every later read ends too
+                raise EOFError
+            if not _is_tty(source):
+                stream.write(line if line.endswith("\n") else line + "\n")
+            return line.rstrip("\n")
+
+    async def _prompt_or_posted(self):
+        """prompt_toolkit's prompt, ended early (keeping what was typed) by a posted line."""
+        posted = self.inbox.take(0)
+        if posted is not None:
+            return posted
+        default, self._typed_ahead = self._typed_ahead, ""
+        typed = asyncio.ensure_future(self._prompt.prompt_async(default=default))
+        while not typed.done():
+            await asyncio.wait({typed}, timeout=0.05)
+            if typed.done():
+                break
+            posted = self.inbox.take(0)
+            if posted is not None:  # end the prompt (cancelled: it restores the terminal)
+                self._typed_ahead = self._prompt.default_buffer.text
+                typed.cancel()
+                try:
+                    await typed
+                except asyncio.CancelledError:
+                    pass
+                return posted
+        return typed.result()
+
+
+def _read_lines(source, lines: queue.Queue) -> None:
+    """Put each line of ``source`` on ``lines``, then ``None`` at its end (a daemon thread)."""
+    try:
+        for line in iter(source.readline, ""):
+            lines.put(line)
+    except (OSError, ValueError):
+        pass
+    lines.put(None)
 
 
 def _is_tty(stream) -> bool:

@@ -32,6 +32,9 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
                         "~/.local/state/rdr-advice/history); 'none' keeps it in memory")
     parser.add_argument("--author", metavar="NAME",
                         help="who makes the changes (the new rules' provenance; default $USER)")
+    from .webview import add_web_arguments  # --web [PORT]: the live web view
+
+    add_web_arguments(parser)
 
 
 def add_parser(sub) -> None:
@@ -79,6 +82,9 @@ def run(args: argparse.Namespace) -> int:
         session.set_case(reset_case(args.seed),
                          PauseInfo(reason="reset state" + (f", seed {args.seed}"
                                                            if args.seed is not None else "")))
+    from .webview import WebOptions, case_frame_source, open_web, web_config
+
+    web = web_config(args)
     repl = Repl(session, history=history_argument(args.history))
     kb = session.kb
     banner = [f"{args.rules}: {counted(len(kb.rules), 'rule')}, "
@@ -89,7 +95,15 @@ def run(args: argparse.Namespace) -> int:
         banner.append(session.execute("show").text)
     else:
         banner.append("no current state yet: set one with `state NAME=VALUE ...`")
-    repl.run(banner="\n".join(banner))
+    server = None
+    if web is not None:  # the page's lines reach the session through the prompt loop
+        repl.inbox, server = open_web(web, session,
+                                      WebOptions(frame_of_case=case_frame_source(env_id)))
+    try:
+        repl.run(banner="\n".join(banner))
+    finally:
+        if server is not None:
+            server.stop()
     return 0
 
 
@@ -147,7 +161,9 @@ def add_interactive_arguments(parser: argparse.ArgumentParser) -> None:
 INTERACTIVE_ONLY = (("pause", "--pause"), ("pause_every_steps", "--pause-every-steps"),
                     ("pause_every_episodes", "--pause-every-episodes"),
                     ("pause_on_collision", "--pause-on-collision"),
-                    ("no_pause_at_start", "--no-pause-at-start"), ("frames", "--frames"))
+                    ("no_pause_at_start", "--no-pause-at-start"), ("frames", "--frames"),
+                    ("web", "--web"), ("web_host", "--web-host"),
+                    ("web_expose_trainer", "--web-expose-trainer"))
 
 
 def pause_config(args: argparse.Namespace):
@@ -203,6 +219,9 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
         raise ConfigError(f"--interactive needs an agent that takes informative advice (rule, "
                           f"broad, ...), not {args.agent!r}")
     env_id = args.env
+    from .webview import WebOptions, case_frame_source, open_web, web_config
+
+    web = web_config(args)
     session = Session.open(rules, env=env_id, config=SessionConfig(author=args.author,
                                                                    via="train"))
     pauses = pause_config(args)
@@ -235,6 +254,14 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
         agent = TabularAgent(env, seed=args.seed, config=built.config, runs=built.runs,
                              advice_model=built.advice_model, user=human, ppr=built.ppr.config,
                              advice_type="informative", log_interactions=True)
+    server = None
+    if web is not None:  # the live web view: lines from the page go through the prompt loop
+        exchange, server = open_web(web, session, WebOptions(
+            frame_of_case=case_frame_source(env_id), frame_of_query=human.frame,
+            reward_per_step=getattr(env, "constant_reward", None),
+            pause_request=human.request_pause))
+        human.repl.inbox = exchange
+        human.watchers.append(exchange.watch)
     try:
         human.start()  # Ctrl-C pauses from here on
         print(f"training {args.agent} on {env_id} for {counted(args.episodes, 'episode')} with "
@@ -254,6 +281,8 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
     finally:
         human.close()
         env.close()
+        if server is not None:
+            server.stop()
     _report_training(args, spec, env_id, rules, result, human, stopped=False)
     _print_summary(session)
     return 0

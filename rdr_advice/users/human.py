@@ -66,6 +66,7 @@ REASON_INTERRUPT = "Ctrl-C"
 REASON_UNCOVERED = "no rule covers this state"
 REASON_FIRST_UNCOVERED = "first state of the episode that no rule covers"
 REASON_COLLISION = "collision"
+REASON_REQUESTED = "asked for on the web page"
 
 
 class TrainingStopped(KeyboardInterrupt):
@@ -209,6 +210,10 @@ class HumanUser(User):
         self._interrupt = False
         self._old_handler = None
         self._stopped = False
+        self._requested = False
+        self.watchers: list[Callable[[Query, int, int], None]] = []
+        """Called with ``(query, episode, step)`` on every step, before a pause is decided (the
+        web view counts rules and draws live frames; on the training thread)."""
         session.on_change = self._on_change
 
     # -- the User interface --------------------------------------------------------------
@@ -224,10 +229,14 @@ class HumanUser(User):
             self._install_sigint()
         episode = int(query.episode[0]) if query.episode is not None else 0
         step = int(query.step[0]) if query.step is not None else self.steps_seen
+        for watch in self.watchers:
+            watch(query, episode, step)
         case = None
         reason = None
         if self._interrupt:
             reason = REASON_INTERRUPT
+        elif self._requested:
+            reason = REASON_REQUESTED
         elif self._first and self.pauses.start:
             reason = REASON_START
         elif self._countdown is not None and self._countdown <= 0:
@@ -261,6 +270,11 @@ class HumanUser(User):
         the first step)."""
         self._install_sigint()
 
+    def request_pause(self) -> None:
+        """Pause at the next step (safe from another thread: it only sets a flag that
+        :meth:`advise` reads; the web view's Pause button)."""
+        self._requested = True
+
     def close(self) -> None:
         """Give SIGINT back to the handler it had before training (call when training ends)."""
         if self._old_handler is not None:
@@ -274,6 +288,7 @@ class HumanUser(User):
     def _pause(self, query: Query, reason: str, episode: int, step: int, case: dict) -> Response:
         interrupted = self._interrupt
         self._interrupt = False
+        self._requested = False
         self._countdown = None
         self.pauses_taken += 1
         if not self._covered(case, query):  # the episode had its pause at an uncovered state
