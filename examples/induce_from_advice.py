@@ -10,10 +10,11 @@ hands over two or three rules. This experiment turns the first into the second:
    interaction log and the trainer's knowledge silences (the states where it was asked and gave
    no advice: ``TrainingResult.silence_log``);
 2. induce a rule file from run 0's log and silences (:func:`rdr_advice.induce.induce`, at
-   most ``MAX_RULES`` rules; the silences are the class ``none``) and measure it: its fidelity
-   to the log, its coverage of the log and of the state space, and its agreement with the
-   trainer's own file on 100,000 uniform states; where the trainer had silences, the same from
-   the advice alone (``--ignore-silences``), the deciding comparison;
+   most ``MAX_RULES`` boxes; the silences are the class ``none``), merged into one rule per
+   action (the default) and, where merging changed the file, unmerged (one rule per box), and
+   measure them: their fidelity to the log, their coverage of the log and of the state space,
+   and their agreement with the trainer's own file on 100,000 uniform states; where the
+   trainer had silences, the same from the advice alone (``--ignore-silences``, merged);
 3. train a rule-based agent (``rule``) whose simulated trainer holds the *induced* file, and
    compare its learning and its interactions with ``rule-full`` / ``rule-avoid`` (the trainer
    holding the original file), with ``state-full`` / ``state-avoid`` and with ``uql``.
@@ -59,7 +60,7 @@ MAX_RULES = 4
 #: the deciding control on the car: the trainer's own advice (SC-AVOID's, on every state) cut
 #: into the induced file's boxes (the box where both files advise but disagree, an obstacle close
 #: on the left with one on the right, split off with SC-AVOID's action), so it differs from
-#: ``rule-avoid`` in the shape of its rules only, and from ``rule-induced`` in advice only
+#: ``rule-avoid`` in the shape of its rules only, and from ``rule-induced-boxes`` in advice only
 SAME_ADVICE = {"self-driving-car": """knowledge_base "sc-avoid-in-boxes"
 env "rdr_advice/SelfDrivingCar-v0"
 rule box_1: if right_front_close then turn_left
@@ -102,7 +103,7 @@ def summary(name: str, result) -> str:
     steps = mean_interval(final_means(result.steps))
     reward = mean_interval(final_means(result.rewards))
     inter = mean_interval(result.interactions.sum(axis=1).astype(float))
-    return (f"  {name:<14} steps {steps.mean:8.1f} [{steps.lo:7.1f}, {steps.hi:7.1f}]   "
+    return (f"  {name:<18} steps {steps.mean:8.1f} [{steps.lo:7.1f}, {steps.hi:7.1f}]   "
             f"reward {reward.mean:8.1f} [{reward.lo:7.1f}, {reward.hi:7.1f}]   "
             f"interactions/run {inter.mean:7.1f} [{inter.lo:6.1f}, {inter.hi:6.1f}]")
 
@@ -125,21 +126,26 @@ def run_world(world: str, *, runs: int, episodes: int, seed: int, out: str) -> N
     reference = load_knowledge(level, env_id)
     os.makedirs(out, exist_ok=True)
     print(f"run 0's log: {len(log)} state-based interactions, {len(quiet)} knowledge silences")
-    variants = {"rule-induced": quiet}
+    # name -> (silences learnt from, merge the boxes of one action into one rule)
+    variants = {"rule-induced": (quiet, True), "rule-induced-boxes": (quiet, False)}
     if quiet:
-        variants["rule-no-silences"] = []
-    paths = {}
-    for name, silences in variants.items():
+        variants["rule-no-silences"] = ([], True)
+    paths, merged_text = {}, None
+    for name, (silences, merge) in variants.items():
         rows = [r["state"] for r in log] + [r["state"] for r in silences]
         actions = [r["advice"] for r in log] + [None] * len(silences)
         induction = induce(rows, actions, schema,
-                           config=InduceConfig(max_rules=MAX_RULES, seed=seed))
-        suffix = "induced" if name == "rule-induced" else "induced-no-silences"
+                           config=InduceConfig(max_rules=MAX_RULES, seed=seed, merge=merge))
+        if not merge and induction.text == merged_text:
+            print(f"{name}: the same {induction.boxes} rule(s) (one box each): not trained again")
+            continue
+        merged_text = induction.text if name == "rule-induced" else None
+        suffix = name.removeprefix("rule-")
         paths[name] = path = os.path.join(out, f"{world}-{suffix}.rdr")
         induction.kb.save(path)
         report = induction.report
         print(f"{name}: {len(rows)} rows ({len(silences)} silences) -> "
-              f"{len(induction.kb.rules)} rules ({path})")
+              f"{len(induction.kb.rules)} rules from {induction.boxes} boxes ({path})")
         print("\n".join("  " + line for line in induction.kb.dumps().splitlines()
                         if line.startswith("rule ")))
         for region in induction.silent_regions:
@@ -152,6 +158,11 @@ def run_world(world: str, *, runs: int, episodes: int, seed: int, out: str) -> N
               f"{100 * rdr_advice.testing.coverage(reference).total:.1f}%); same advice as "
               f"{rule_name}'s file on {100 * agreement(induction.kb, reference):.1f}% of "
               "100,000 uniform states")
+    if "rule-induced-boxes" in paths:
+        merged, boxes = (rdr_advice.load(paths[k], env=env_id)
+                         for k in ("rule-induced", "rule-induced-boxes"))
+        print(f"rule-induced (merged) and rule-induced-boxes give the same advice on "
+              f"{100 * agreement(merged, boxes):.1f}% of 100,000 uniform states")
     if world in SAME_ADVICE:
         control = rdr_advice.loads(SAME_ADVICE[world])
         paths["rule-same-advice"] = path = os.path.join(out, f"{world}-same-advice.rdr")
@@ -181,7 +192,7 @@ def run_world(world: str, *, runs: int, episodes: int, seed: int, out: str) -> N
     for name, result in results.items():
         print(summary(name, result))
     for name, result in results.items():
-        print(f"  {name:<16} per run: {_runs(result)}")
+        print(f"  {name:<18} per run: {_runs(result)}")
     print(f"({time.perf_counter() - started:.0f} s)")
 
 

@@ -28,17 +28,26 @@ silent where the trainer did instead of stretching a neighbouring rule over it:
    file's *silent regions* (:attr:`Induction.silent_regions`).
 4. **Choose the size.** Trees of 2, 3, ... leaves are learned, and the one whose simplified
    file agrees best with the log overall (weighted; a row with advice agrees where the file
-   gives its action, a silence where the file gives none) with at most ``max_rules`` rules is
-   kept (ties: fewer rules, then fewer leaves).
-5. **Write.** Each box becomes a top-level rule ``rule NAME: if CONDITION then ACTION``; the
-   rules are disjoint, so their order does not change any classification, and they are written
-   in review order (most explained weight first). Each rule's cornerstone is a real row of the
-   log that satisfies the rule and has the rule's action (the one nearest the median of those
-   rows, in range-scaled units; earliest on ties). Its ``meta`` holds the provenance:
-   ``source: "induce"``, ``rank``, ``support`` (log rows where it concludes), ``share`` (their
-   weight share), ``accuracy`` (the weighted share of them with its action). The knowledge base
-   is built with :meth:`KnowledgeBase.refine` (so every cornerstone check applies) and its
-   canonical text reloads to an equal knowledge base.
+   gives its action, a silence where the file gives none) with at most ``max_rules`` advising
+   boxes is kept (ties: fewer boxes, then fewer leaves).
+5. **Merge** (``InduceConfig.merge``, the default). The boxes of one action become one rule
+   whose condition is exactly their union: its prime cubes (the largest conjunctions inside it,
+   by iterated consensus), the fewest of them that cover it (fewest literals on ties) and the
+   conjuncts common to all of them factored out, e.g. ``not right_front_close and
+   (left_front_close or left)``. The merged condition is checked against the union of its boxes
+   with the exact region algebra of :mod:`rdr_advice.regions`, so the file classifies every
+   state as the unmerged one does; it covers no silence and no other action's row that its
+   boxes do not, and its support and explained weight are the sums of its boxes'.
+6. **Write.** Each box (each action, merged) becomes a top-level rule ``rule NAME: if
+   CONDITION then ACTION``; the rules are disjoint, so their order does not change any
+   classification, and they are written in review order (most explained weight first). Each
+   rule's cornerstone is a real row of the log that satisfies the rule and has the rule's
+   action (the one nearest the median of those rows, in range-scaled units; earliest on ties).
+   Its ``meta`` holds the provenance: ``source: "induce"``, ``rank``, ``support`` (log rows
+   where it concludes), ``share`` (their weight share), ``accuracy`` (the weighted share of
+   them with its action) and, for a merged rule, ``boxes`` (how many boxes it joins). The
+   knowledge base is built with :meth:`KnowledgeBase.refine` (so every cornerstone check
+   applies) and its canonical text reloads to an equal knowledge base.
 
 :func:`evaluate` measures any knowledge base against a log: fidelity (weighted agreement of
 ``classify`` with the log's actions over the rows it gives advice for, and over all rows; a
@@ -80,7 +89,8 @@ class InduceConfig:
     """How :func:`induce` learns (see the module docstring)."""
 
     max_rules: int = 8
-    """At most this many rules in the file."""
+    """At most this many advising boxes of the tree: the rules without :attr:`merge`; merged,
+    the file has at most as many rules."""
     min_share: float = 0.01
     """A rule must explain (cover and agree with) at least this share of the log's weight; a
     leaf of the tree must hold at least this share. In ``[0, 0.5]``."""
@@ -88,6 +98,10 @@ class InduceConfig:
     """Seed of the generator that scikit-learn's ``random_state`` integers are drawn from."""
     name: str | None = "induced"
     """The knowledge base's name (``knowledge_base "NAME"``); ``None`` for none."""
+    merge: bool = True
+    """Write one rule per action whose condition is exactly the union of that action's boxes
+    (an ``or`` of conjunctions, common conjuncts factored out; module docstring, step 5);
+    ``False``: one rule per box. Either way the file classifies every state alike."""
 
     def __post_init__(self) -> None:
         if not is_int(self.max_rules) or self.max_rules < 1:
@@ -98,6 +112,8 @@ class InduceConfig:
             raise ConfigError(f"seed must be a non-negative int, got {self.seed!r}")
         if self.name is not None and not isinstance(self.name, str):
             raise ConfigError(f"name must be a string or None, got {self.name!r}")
+        if not isinstance(self.merge, bool):
+            raise ConfigError(f"merge must be True or False, got {self.merge!r}")
 
 
 @dataclass(frozen=True)
@@ -217,6 +233,9 @@ class Induction:
     ``name`` ``"(silent)"``, ``action`` ``None``, the ``condition``, the log rows in it
     (``support``), their weight ``share`` and the weighted share of silences among them
     (``accuracy``); most explained weight first. Empty for a log without silences."""
+    boxes: int = 0
+    """The number of the tree's advising boxes the rules were made of (more than the rules
+    where :attr:`InduceConfig.merge` joined boxes of one action)."""
 
     @property
     def text(self) -> str:
@@ -259,10 +278,10 @@ def induce(rows: Sequence[Mapping], actions: Sequence[str], schema: FeatureSchem
         if tree.get_n_leaves() < leaves:  # the tree cannot grow further
             break
     _, boxes, leaves, simplified = best
-    kb = _build(boxes, data, schema, config)
+    kb = _build(_groups(boxes, data, config), data, schema, config)
     report = evaluate(kb, data.rows, data.actions, data.weights)
     return Induction(kb, report, tuple(review_order(kb)), config, leaves,
-                     _silent_regions(simplified, data))
+                     _silent_regions(simplified, data), len(boxes))
 
 
 def evaluate(kb: KnowledgeBase, rows: Sequence[Mapping], actions: Sequence[str], weights=None
@@ -659,6 +678,339 @@ def _agreement(boxes: list[_Box], data: _Data) -> float:
     return agree / total
 
 
+# -- merging: one rule per action -------------------------------------------------------------
+#
+# The boxes of one action are merged into one rule whose condition is exactly their union,
+# written small: the union's prime cubes (maximal conjunctions inside it, by iterated
+# consensus), the fewest of them that cover it (fewest literals on ties), and the conjuncts
+# common to all of them factored out. Cubes are :class:`_Box` objects; a numeric test
+# ``(gt, le)`` is the real interval ``gt < x <= le`` (``None``: unbounded), so the algebra is
+# exact on the whole domain, within the features' ranges and outside them.
+
+#: the most cubes iterated consensus may hold for one action before the merge gives up on
+#: simplifying and writes the plain disjunction of the boxes
+MAX_CUBES = 64
+#: the most primes whose subsets are searched for the smallest cover (else a greedy one)
+EXACT_COVER_AT = 12
+
+
+@dataclass
+class _Group:
+    """One rule of the file: an action, the boxes it is made of and its condition text."""
+
+    action: int
+    boxes: list[_Box]
+    condition: str
+
+    @property
+    def rows(self) -> np.ndarray:
+        return np.concatenate([b.rows for b in self.boxes])
+
+    def as_box(self) -> _Box:
+        """The group's rows and action as one box (for the cornerstone and the statistics)."""
+        return _Box(rows=self.rows, action=self.action)
+
+
+def _enum_full(schema: FeatureSchema, name: str) -> frozenset:
+    return frozenset(schema.feature(name).values)
+
+
+def _normal(box: _Box, schema: FeatureSchema) -> _Box:
+    """``box`` without the tests that allow everything."""
+    out = box.copy()
+    for name, bounds in list(out.numeric.items()):
+        if bounds == (None, None):
+            del out.numeric[name]
+    for name, values in list(out.enums.items()):
+        if values == _enum_full(schema, name):
+            del out.enums[name]
+    return out
+
+
+def _below(a, b) -> bool:
+    """``a < b`` for lower bounds (``None`` is minus infinity)."""
+    return b is not None and (a is None or a < b)
+
+
+def _reaches(gt, le) -> bool:
+    """``gt <= le`` for a lower and an upper bound (``None``: unbounded): the intervals ending
+    at ``le`` and starting past ``gt`` overlap or touch."""
+    return gt is None or le is None or gt <= le
+
+
+def _interval_meet(a: tuple, b: tuple) -> tuple | None:
+    gt = a[0] if not _below(a[0], b[0]) else b[0]  # the larger lower bound
+    le = a[1] if b[1] is None or (a[1] is not None and a[1] <= b[1]) else b[1]
+    if gt is not None and le is not None and gt >= le:
+        return None
+    return gt, le
+
+
+def _meet(a: _Box, b: _Box, schema: FeatureSchema) -> _Box | None:
+    """``a ∩ b`` (``None`` when empty)."""
+    out = a.copy()
+    for name, value in b.bools.items():
+        if out.bools.get(name, value) != value:
+            return None
+        out.bools[name] = value
+    for name, values in b.enums.items():
+        both = out.enums.get(name, _enum_full(schema, name)) & values
+        if not both:
+            return None
+        out.enums[name] = both
+    for name, bounds in b.numeric.items():
+        both = _interval_meet(out.numeric.get(name, (None, None)), bounds)
+        if both is None:
+            return None
+        out.numeric[name] = both
+    return _normal(out, schema)
+
+
+def _within(a: _Box, b: _Box, schema: FeatureSchema) -> bool:
+    """``a ⊆ b``."""
+    for name, value in b.bools.items():
+        if a.bools.get(name) != value:
+            return False
+    for name, values in b.enums.items():
+        if not a.enums.get(name, _enum_full(schema, name)) <= values:
+            return False
+    for name, (gt, le) in b.numeric.items():
+        agt, ale = a.numeric.get(name, (None, None))
+        if _below(agt, gt) or (le is not None and (ale is None or ale > le)):
+            return False
+    return True
+
+
+def _consensus(a: _Box, b: _Box, name: str, schema: FeatureSchema) -> _Box | None:
+    """The cube with the union of ``a``'s and ``b``'s tests on ``name`` and the intersection of
+    their other tests: inside ``a ∪ b``. ``None`` when it is empty or the union of the tests
+    on ``name`` is no test (two intervals apart)."""
+    rest_a, rest_b = a.copy(), b.copy()
+    for cube in (rest_a, rest_b):
+        cube.bools.pop(name, None)
+        cube.enums.pop(name, None)
+        cube.numeric.pop(name, None)
+    out = _meet(rest_a, rest_b, schema)
+    if out is None:
+        return None
+    if name in a.bools:
+        return out  # a and b test opposite values (else one would contain the other)
+    if name in a.enums:
+        out.enums[name] = a.enums[name] | b.enums[name]
+        return _normal(out, schema)
+    (ga, la), (gb, lb) = a.numeric[name], b.numeric[name]
+    if not (_reaches(gb, la) and _reaches(ga, lb)):
+        return None  # apart: their union is two intervals
+    gt = None if ga is None or gb is None else min(ga, gb)
+    le = None if la is None or lb is None else max(la, lb)
+    out.numeric[name] = (gt, le)
+    return _normal(out, schema)
+
+
+def _minus(a: _Box, b: _Box, schema: FeatureSchema) -> list[_Box]:
+    """``a \\ b`` as disjoint cubes."""
+    if _meet(a, b, schema) is None:
+        return [a]
+    pieces, cur = [], a.copy()
+    for name, value in b.bools.items():
+        if name not in cur.bools:
+            piece = cur.copy()
+            piece.bools[name] = not value
+            pieces.append(piece)
+            cur.bools[name] = value
+    for name, values in b.enums.items():
+        mine = cur.enums.get(name, _enum_full(schema, name))
+        if mine - values:
+            piece = cur.copy()
+            piece.enums[name] = mine - values
+            pieces.append(_normal(piece, schema))
+        cur.enums[name] = mine & values
+    for name, (gt, le) in b.numeric.items():
+        cgt, cle = cur.numeric.get(name, (None, None))
+        if _below(cgt, gt):
+            piece = cur.copy()
+            piece.numeric[name] = (cgt, gt)
+            pieces.append(piece)
+        if le is not None and (cle is None or cle > le):
+            piece = cur.copy()
+            piece.numeric[name] = (le, cle)
+            pieces.append(piece)
+        cur.numeric[name] = _interval_meet((cgt, cle), (gt, le))
+    return pieces
+
+
+def _covers(cubes: Sequence[_Box], boxes: Sequence[_Box], schema: FeatureSchema) -> bool:
+    """Whether the union of ``cubes`` contains every box of ``boxes``."""
+    for box in boxes:
+        left = [box]
+        for cube in cubes:
+            left = [piece for part in left for piece in _minus(part, cube, schema)]
+            if not left:
+                break
+        if left:
+            return False
+    return True
+
+
+def _primes(boxes: Sequence[_Box], schema: FeatureSchema) -> list[_Box] | None:
+    """The maximal cubes inside the union of ``boxes`` (iterated consensus with absorption);
+    ``None`` past :data:`MAX_CUBES`."""
+    cubes = [_normal(b, schema) for b in boxes]
+    changed = True
+    while changed:
+        changed = False
+        for i in range(len(cubes)):
+            for j in range(i + 1, len(cubes)):
+                a, b = cubes[i], cubes[j]
+                ta, tb = a.tests(), b.tests()
+                for name in ta.keys() & tb.keys():
+                    if ta[name] == tb[name]:
+                        continue
+                    new = _consensus(a, b, name, schema)
+                    if new is None or any(_within(new, c, schema) for c in cubes):
+                        continue
+                    cubes = [c for c in cubes if not _within(c, new, schema)] + [new]
+                    if len(cubes) > MAX_CUBES:
+                        return None
+                    changed = True
+                    break
+                if changed:
+                    break
+            if changed:
+                break
+    return cubes
+
+
+def _literals(cube: _Box) -> int:
+    return (sum((gt is not None) + (le is not None) for gt, le in cube.numeric.values())
+            + len(cube.bools) + len(cube.enums))
+
+
+def _cover(boxes: Sequence[_Box], schema: FeatureSchema) -> list[_Box]:
+    """The fewest prime cubes whose union is the union of ``boxes`` (fewest literals on ties;
+    a greedy irredundant cover past :data:`EXACT_COVER_AT` primes); the boxes themselves
+    when consensus grows too large."""
+    from itertools import combinations
+
+    primes = _primes(boxes, schema)
+    if primes is None:
+        return list(boxes)
+    primes.sort(key=lambda c: (_literals(c), _condition_text(c, schema)))
+    if len(primes) <= EXACT_COVER_AT:
+        for size in range(1, len(primes) + 1):
+            found = [subset for subset in combinations(primes, size)
+                     if _covers(subset, boxes, schema)]
+            if found:
+                return list(min(found, key=lambda s: sum(_literals(c) for c in s)))
+    chosen = list(primes)
+    for cube in reversed(primes):  # drop the longest redundant cubes first
+        rest = [c for c in chosen if c is not cube]
+        if _covers(rest, boxes, schema):
+            chosen = rest
+    return chosen
+
+
+def _units(cube: _Box) -> set:
+    """A cube's tests as separately factorable conjuncts (an interval's two bounds apart)."""
+    out = {("bool", name, value) for name, value in cube.bools.items()}
+    out |= {("enum", name, values) for name, values in cube.enums.items()}
+    for name, (gt, le) in cube.numeric.items():
+        if gt is not None:
+            out.add(("gt", name, gt))
+        if le is not None:
+            out.add(("le", name, le))
+    return out
+
+
+def _cube_of(units) -> _Box:
+    cube = _Box()
+    for kind, name, value in units:
+        if kind == "bool":
+            cube.bools[name] = value
+        elif kind == "enum":
+            cube.enums[name] = value
+        else:
+            gt, le = cube.numeric.get(name, (None, None))
+            cube.numeric[name] = (value, le) if kind == "gt" else (gt, value)
+    return cube
+
+
+def _disjunction_text(cubes: Sequence[_Box], data: _Data) -> str:
+    """``cubes`` as one condition: the conjuncts common to all of them, and the disjunction of
+    what is left of each (cubes with the most log weight first)."""
+    schema = data.schema
+    if len(cubes) == 1:
+        return _condition_text(cubes[0], schema)
+    weight = [float(data.weights[_rows_in(c, data)].sum()) for c in cubes]
+    order = sorted(range(len(cubes)), key=lambda k: (-weight[k],
+                                                     _condition_text(cubes[k], schema)))
+    common = set.intersection(*(_units(c) for c in cubes))
+    rest = [_condition_text(_cube_of(_units(cubes[k]) - common), schema) for k in order]
+    either = " or ".join(f"({t})" if " and " in t else t for t in rest)
+    if not common:
+        return either
+    return f"{_condition_text(_cube_of(common), schema)} and ({either})"
+
+
+def _rows_in(cube: _Box, data: _Data) -> np.ndarray:
+    """The indices of the log rows inside ``cube``."""
+    inside = np.ones(data.n, dtype=bool)
+    for name, value in cube.bools.items():
+        inside &= np.array([bool(r[name]) == value for r in data.rows], dtype=bool)
+    for name, values in cube.enums.items():
+        inside &= np.array([r[name] in values for r in data.rows], dtype=bool)
+    for name, (gt, le) in cube.numeric.items():
+        x = np.array([float(r[name]) for r in data.rows])
+        if gt is not None:
+            inside &= x > gt
+        if le is not None:
+            inside &= x <= le
+    return np.flatnonzero(inside)
+
+
+def _same_region(text: str, boxes: Sequence[_Box], schema: FeatureSchema) -> bool:
+    """Whether the condition ``text`` holds exactly on the union of ``boxes``, decided over the
+    state space by :mod:`rdr_advice.regions` (the algebra above decides it on all reals)."""
+    from .language import parse_condition
+    from .regions import Universe
+
+    merged = parse_condition(text, schema)
+    parts = [parse_condition(_condition_text(b, schema), schema) for b in boxes]
+    literals = [lit for cond in [merged, *parts] for lit in cond.literals()]
+    universe = Universe(schema, literals)
+    union: list = []
+    for part in parts:
+        union = universe.union(union, universe.region(part))
+    mine = universe.region(merged)
+    return not universe.difference(mine, union) and not universe.difference(union, mine)
+
+
+def _groups(boxes: list[_Box], data: _Data, config: InduceConfig) -> list[_Group]:
+    """The file's rules: with ``config.merge``, one per action whose condition is exactly the
+    union of its boxes (the boxes of an action stay apart where the merged condition fails the
+    exact check, which does not happen unless there is a bug); without, one per box. Most
+    explained weight first."""
+    schema = data.schema
+    if not config.merge:
+        return [_Group(b.action, [b], _condition_text(b, schema)) for b in boxes]
+    by_action: dict[int, list[_Box]] = {}
+    for box in boxes:
+        by_action.setdefault(box.action, []).append(box)
+    groups = []
+    for action, mine in by_action.items():
+        if len(mine) == 1:
+            groups.append(_Group(action, mine, _condition_text(mine[0], schema)))
+            continue
+        text = _disjunction_text(_cover(mine, schema), data)
+        if _same_region(text, mine, schema):
+            groups.append(_Group(action, mine, text))
+        else:  # pragma: no cover - the cover is the boxes' union by construction
+            groups.extend(_Group(action, [b], _condition_text(b, schema)) for b in mine)
+    scored = [(-sum(_explained(b, data) for b in g.boxes), g.action, g.condition, g)
+              for g in groups]
+    return [item[3] for item in sorted(scored, key=lambda item: item[:3])]
+
+
 # -- text and knowledge base ----------------------------------------------------------------
 
 def _number(feat: Feature, value: float) -> str:
@@ -711,7 +1063,7 @@ def _cornerstone(box: _Box, data: _Data) -> dict:
     return dict(data.rows[int(pool[int(np.argmin(distance))])])
 
 
-def _rule_names(boxes: list[_Box], schema: FeatureSchema) -> list[str]:
+def _rule_names(boxes: list[_Group], schema: FeatureSchema) -> list[str]:
     counts: dict[int, int] = {}
     for box in boxes:
         counts[box.action] = counts.get(box.action, 0) + 1
@@ -724,19 +1076,22 @@ def _rule_names(boxes: list[_Box], schema: FeatureSchema) -> list[str]:
     return names
 
 
-def _build(boxes: list[_Box], data: _Data, schema: FeatureSchema,
+def _build(groups: list[_Group], data: _Data, schema: FeatureSchema,
            config: InduceConfig) -> KnowledgeBase:
     from . import loads
 
     kb = KnowledgeBase.empty(schema, name=config.name)
     total = float(data.weights.sum())
-    for rank, (box, name) in enumerate(zip(boxes, _rule_names(boxes, schema)), start=1):
+    for rank, (group, name) in enumerate(zip(groups, _rule_names(groups, schema)), start=1):
+        box = group.as_box()
         share = float(data.weights[box.rows].sum()) / total
         accuracy = _explained(box, data) / float(data.weights[box.rows].sum())
         meta = {"source": "induce", "rank": rank, "support": int(box.rows.size),
                 "share": round(share, 4), "accuracy": round(accuracy, 4)}
-        kb.refine(_cornerstone(box, data), schema.actions[box.action],
-                  _condition_text(box, schema), name=name, meta=meta)
+        if len(group.boxes) > 1:
+            meta["boxes"] = len(group.boxes)
+        kb.refine(_cornerstone(box, data), schema.actions[box.action], group.condition,
+                  name=name, meta=meta)
     text = kb.dumps()
     reloaded = loads(text, schema=schema, path="<induced>")
     if reloaded != kb or reloaded.cornerstone_errors():

@@ -190,7 +190,7 @@ def test_max_rules_keeps_the_rules_that_explain_most():
     one = induce(rows, actions, schema, config=InduceConfig(max_rules=1))
     assert [r.header() for r in one.kb.rules] == ["rule induced_a: if x <= 0.6 then a"]
     assert one.report.fidelity == pytest.approx(0.6)
-    three = induce(rows, actions, schema, config=InduceConfig(max_rules=3))
+    three = induce(rows, actions, schema, config=InduceConfig(max_rules=3, merge=False))
     assert three.report.fidelity == 1.0 and len(three.kb.rules) == 3
 
 

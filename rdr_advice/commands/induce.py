@@ -1,7 +1,7 @@
 """``rdr-advice induce LOG (--env ID | --schema FILE) --out FILE.rdr``: rules from logged advice.
 
     rdr-advice induce LOG (--env ID | --schema FILE) --out FILE.rdr [--max-rules N]
-                      [--min-share F] [--seed S] [--run R ...]
+                      [--min-share F] [--seed S] [--run R ...] [--merge | --no-merge]
                       [--silences FILE | --ignore-silences] [--json]
 
 Reads a training's ``interactions.jsonl`` (``rdr-advice train --out DIR``), learns a small rule
@@ -11,7 +11,10 @@ log, the file's fidelity to the log and what it covers of the log and of the sta
 (``--json``: the report as one JSON object). The features come from an environment
 (``--env``) or from ``--schema FILE``: a rule file that declares ``features`` and ``actions``
 (or names an ``env``), or a JSON file of :meth:`FeatureSchema.to_dict`. ``--run R`` (repeat
-it) keeps the advice of those runs only.
+it) keeps the advice of those runs only. ``--merge`` (the default) writes one rule per action
+whose condition is exactly the union of that action's boxes of the tree (``or``, common
+conjuncts factored out); ``--no-merge`` writes one rule per box. Both files give the same
+advice in every state.
 
 The trainer's knowledge silences (the states where it was asked and gave no advice) are learnt
 as the class ``none``, so the file stays silent where the trainer did: they are read from
@@ -34,7 +37,8 @@ __all__ = ["add_parser", "run", "add_induce_arguments", "induce_config", "load_s
 
 
 def add_induce_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--out``, ``--max-rules``, ``--min-share``, ``--json`` (shared with ``distil``)."""
+    """``--out``, ``--max-rules``, ``--min-share``, ``--merge`` / ``--no-merge``, ``--json``
+    (shared with ``distil``)."""
     parser.add_argument("--out", required=True, metavar="FILE.rdr",
                         help="the rule file to write (atomically)")
     parser.add_argument("--max-rules", type=int, default=8, metavar="N",
@@ -42,6 +46,9 @@ def add_induce_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-share", type=float, default=0.01, metavar="F",
                         help="a rule must explain at least this share of the rows, in [0, 0.5] "
                              "(default 0.01)")
+    parser.add_argument("--merge", action=argparse.BooleanOptionalAction, default=True,
+                        help="one rule per action, its boxes joined with 'or' (default); "
+                             "--no-merge: one rule per box (the same advice either way)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
 
 
@@ -80,7 +87,8 @@ def induce_config(args: argparse.Namespace, seed: int):
         raise ConfigError(f"--min-share must lie in [0, 0.5], got {args.min_share}")
     if seed < 0:
         raise ConfigError(f"--seed must be a non-negative integer, got {seed}")
-    return InduceConfig(max_rules=args.max_rules, min_share=args.min_share, seed=seed)
+    return InduceConfig(max_rules=args.max_rules, min_share=args.min_share, seed=seed,
+                        merge=args.merge)
 
 
 def load_schema(args: argparse.Namespace):
@@ -114,13 +122,16 @@ def print_report(induction, out: str, *, label: str, as_json: bool, extra: dict 
     """The report of an induction written to ``out`` (text or JSON)."""
     silent = induction.silent_regions
     if as_json:
-        data = {"out": out, "leaves": induction.leaves, **(extra or {}),
+        data = {"out": out, "leaves": induction.leaves, "boxes": induction.boxes,
+                "merge": induction.config.merge, **(extra or {}),
                 **induction.report.to_dict(),
                 "silent_regions": [r.to_dict() for r in silent]}
         print(json.dumps(data, indent=2))
         return
-    print(f"wrote {out}: {len(induction.kb.rules)} rule(s) from a tree of {induction.leaves} "
-          "leaves")
+    rules = len(induction.kb.rules)
+    joined = (f" merged from {induction.boxes} box(es) of" if induction.boxes != rules
+              else " from")
+    print(f"wrote {out}: {rules} rule(s){joined} a tree of {induction.leaves} leaves")
     print(induction.report.format(label=label))
     if silent:
         print("silent where the trainer was (no rule: the default gives no advice):")
