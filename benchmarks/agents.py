@@ -26,6 +26,11 @@ The budget: a paper-scale mountain-car run (500 episodes) takes about 200,000 st
 mountain-car``), so the default 20,000 steps are a tenth of one, start-up included.
 ``--steps 2000`` measures the start-up alone.
 
+``--beyond-cells`` measures instead the rule agent on the self-driving car with a user's rule
+file (``car_beyond_cells.rdr``) whose cell table is beyond ``MAX_CELLS``, against UQL in the
+same run, per agent step (goal, issue 14: at most 2x UQL's time per step; R = 5 and 2,000 steps
+per run by default).
+
 Goals (issue 4): with R = 100, at least 1,000,000 agent steps per second in total on this
 2-core machine (the machine figure), and at least 10x the same agents run one by one (the
 one-process figure over the one-by-one figure). Every agent is reported against both; the exit
@@ -132,6 +137,43 @@ def single_rate(name: str, count: int, steps: int, seed: int) -> float:
     return count * steps / total
 
 
+CAR = "rdr_advice/SelfDrivingCar-v0"
+CAR_RULES = os.path.join(_HERE, "car_beyond_cells.rdr")
+GOAL_BEYOND_CELLS = 2.0
+
+
+def beyond_cells(runs: int, steps: int, rounds: int, seed: int) -> int:
+    """The rule agent on the car with a user's rule file whose cell table is beyond
+    ``MAX_CELLS`` (so neither the user nor the agent's knowledge bases are tabulated) against
+    UQL, per agent step, in the same run (goal: at most 2x UQL's time per step)."""
+    import rdr_advice
+    from rdr_advice.cells import MAX_CELLS, cell_index
+
+    user = rdr_advice.load(CAR_RULES)
+    cells = cell_index(user.schema, user.compiled.constants).n_cells
+    print(f"# {CAR}: R = {runs} x {steps} steps, best of {rounds} rounds; the user's "
+          f"{len(user.rules)} rules ({os.path.basename(CAR_RULES)}) cut the states into "
+          f"{cells:,} cells (MAX_CELLS {MAX_CELLS:,})")
+    best = {"uql": 0.0, "rule": 0.0}
+    for _ in range(rounds):
+        for name in best:
+            agent = build_tabular_agent(CAR, resolve_agent(name), seed=seed, runs=runs,
+                                        rules_path=CAR_RULES if name == "rule" else None)
+            try:
+                start = time.perf_counter()
+                agent.train(steps=steps)
+                best[name] = max(best[name], runs * steps / (time.perf_counter() - start))
+            finally:
+                agent.env.close()
+    ratio = best["uql"] / best["rule"]
+    for name, rate in best.items():
+        print(f"{name:<6} {rate:>10,.0f} agent steps/s   {1e6 / rate:>8.1f} us/step")
+    ok = ratio <= GOAL_BEYOND_CELLS
+    print(f"rule / uql time per step: {ratio:.2f}x   (goal <= {GOAL_BEYOND_CELLS:g}x): "
+          f"{'met' if ok else 'missed'}")
+    return 0 if ok else 1
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100, help="R of the batch (default 100)")
@@ -150,7 +192,16 @@ def main(argv=None) -> int:
     parser.add_argument("--goal-agents", default=None,
                         help="agents whose goals decide the exit status (default: all)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--beyond-cells", action="store_true",
+                        help="only the rule agent on the car with a rule file beyond the cell "
+                             "table limit against UQL (R = 5 unless --runs is given, "
+                             "--steps 2000 unless given)")
     args = parser.parse_args(argv)
+    if args.beyond_cells:
+        explicit = argv if argv is not None else sys.argv[1:]
+        runs = args.runs if "--runs" in explicit else 5
+        steps = args.steps if "--steps" in explicit else 2000
+        return beyond_cells(runs, steps, args.rounds, args.seed)
     names = [n.strip() for n in args.agents.split(",") if n.strip()]
     goal_agents = (set(names) if args.goal_agents is None
                    else {n.strip() for n in args.goal_agents.split(",") if n.strip()})

@@ -127,6 +127,11 @@ class Condition:
     def mask(self, columns: Mapping[str, np.ndarray], rows: int) -> np.ndarray:
         raise NotImplementedError
 
+    def __getstate__(self) -> dict:
+        # the caches (the compiled test is a closure; text, features, cell constants) are
+        # made again on first use, so a knowledge base pickles after it has classified
+        return {k: v for k, v in self.__dict__.items() if not k.startswith("_")}
+
     def text(self) -> str:
         """The condition in the rule language (canonical spacing); made once per condition
         (conditions are immutable, and knowledge bases compare trees by their text)."""

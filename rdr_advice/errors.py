@@ -27,6 +27,7 @@ __all__ = [
     "DuplicateRuleName",
     "NothingToRefine",
     "Conflict",
+    "ReadOnlyError",
     "did_you_mean",
 ]
 
@@ -207,3 +208,10 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
     """The closest candidate to a misspelt ``name``, or ``None`` when nothing is close."""
     matches = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
     return matches[0] if matches else None
+
+
+class ReadOnlyError(RdrAdviceError, AttributeError):
+    """Something of a knowledge base's tree was changed from outside: rules and their
+    cornerstone cases are immutable, and a tree changes only through the knowledge base's
+    changes (``refine``, ``add_rule``, ``remove_rule``, ``add_cornerstone``,
+    ``remove_cornerstone``; each returns a change that reverts)."""

@@ -288,9 +288,10 @@ def _attach_comments(text: str, top_rules, first_decl_line: int | None, kb) -> N
             if number in comments:
                 leading.append(comments[number][0])
             number -= 1
-        rule.comments = list(reversed(leading))
+        kept = list(reversed(leading))
         if start in comments and not comments[start][1]:
-            rule.comments.append(comments[start][0])
+            kept.append(comments[start][0])
+        rule._set(comments=tuple(kept))  # the rule was made just now, by this parse
 
 
 def _unescape(token: str) -> str:
@@ -743,14 +744,11 @@ def parse(text: str, *, path: str | None = None, env: str | None = None,
             else:
                 children_trees.extend(part.children)
         line, column = _position(name_tok)
-        rule = Rule(name=name, condition=condition if condition is not None else Constant(False),
-                    action=action, cases=cases, meta=meta, line=line, column=column)
-        rule.case_positions = case_positions
-        for child_tree in children_trees:
-            child = build_rule(child_tree, rule)
-            if child is not None:
-                rule.children.append(child)
-        return rule if ok and condition is not None else rule
+        children = [child for child in (build_rule(t, name) for t in children_trees)
+                    if child is not None]
+        return Rule(name=name, condition=condition if condition is not None else Constant(False),
+                    action=action, cases=cases, meta=meta, line=line, column=column,
+                    case_positions=case_positions, children=children)
 
     top = [build_rule(rt, None) for rt in rule_trees]
     if builder.errors:

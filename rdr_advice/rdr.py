@@ -10,19 +10,23 @@ concludes).
 
 Knowledge acquisition (:meth:`KnowledgeBase.refine`): a new rule for a case goes at the end of
 the exception block of the rule that concludes the case (the root's block when none does), so it
-is tried exactly where the case falls through today. The change is applied to a copy first;
-every stored cornerstone case whose action would change conflicts, and the change is refused with
-:class:`~rdr_advice.errors.CornerstoneConflict` unless the condition excludes the case or its
-rule is exempted (an exempted case moves to the new rule as its cornerstone).
+is tried exactly where the case falls through today; a stored cornerstone case whose action
+would change (it concludes at the parent and the condition holds for it) conflicts, and the
+change is refused with :class:`~rdr_advice.errors.CornerstoneConflict` unless the condition
+excludes the case or its rule is exempted (an exempted case moves to the new rule as its
+cornerstone).
+
+The tree is immutable (:class:`Rule`); every change is an object that reverts
+(:mod:`rdr_advice.changes`), and every executor of inference lives in the compiled view
+(:attr:`KnowledgeBase.compiled`, :mod:`rdr_advice.compiled`), dropped by each change.
 """
 
 from __future__ import annotations
 
-import copy as _copy
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from types import MappingProxyType
 
 import numpy as np
 
@@ -37,14 +41,12 @@ from .conditions import (
     conjunction,
     format_value,
 )
-from .errors import Conflict, CornerstoneConflict, DuplicateRuleName, NothingToRefine, RuleError
-from .inference import compile_chain
+from .changes import AddCornerstone, AddRule, Change, MovedCases, RemoveCornerstone, RemoveRule
+from .compiled import CHAIN_AFTER, CompiledView, Conclusion
+from .errors import (Conflict, CornerstoneConflict, DuplicateRuleName, NothingToRefine,
+                     ReadOnlyError, RuleError)
 from .limits import MAX_EXCEPT_DEPTH, check_condition, check_string, finite_number
 from .schema import FeatureSchema
-
-#: single-case classifications by the loop after a change, before the tree is compiled into a
-#: chain of closures (compiling costs about as much as this many walks of a small tree)
-CHAIN_AFTER = 32
 
 __all__ = [
     "Rule",
@@ -57,26 +59,22 @@ __all__ = [
 ]
 
 
-class Conclusion(NamedTuple):
-    """The result of classifying one case.
-
-    ``action`` is the advised action's name (``None``: no advice); ``rule`` the name of the rule
-    that concluded (``None`` for the root); ``path`` the names of the rules that fired,
-    outermost first (in SCRDR these are exactly the concluding rule and its ancestors, so one
-    immutable ``Conclusion`` per rule is built once and shared).
-    """
-
-    action: str | None
-    rule: str | None
-    path: tuple[str, ...]
+def _frozen_case(case: Mapping) -> Mapping:
+    return MappingProxyType(dict(case))
 
 
 class Rule:
     """One rule: ``rule NAME: if CONDITION then ACTION`` with cornerstone ``cases``, provenance
     ``meta`` and exception ``children``.
 
-    ``line``/``column`` give the rule's place in its source file (0 for rules made in code).
-    Equality is structural and ignores positions.
+    ``line``/``column`` give the rule's place in its source file (0 for rules made in code),
+    ``case_positions`` those of its cases, ``comments`` the comment lines the formatter keeps
+    with it (text after ``#``; not compared). Equality is structural and ignores positions.
+
+    A rule is immutable: its fields cannot be set, ``children``, ``cases``, ``case_positions``
+    and ``comments`` are tuples and each case and ``meta`` a read-only mapping (setting raises
+    :class:`~rdr_advice.errors.ReadOnlyError`). A knowledge base changes its rules only through
+    its changes (:meth:`KnowledgeBase.add_rule` and the others), which revert.
     """
 
     __slots__ = ("name", "condition", "action", "cases", "children", "meta", "line", "column",
@@ -84,18 +82,51 @@ class Rule:
 
     def __init__(self, name: str, condition: Condition, action: str | None, *,
                  cases: Iterable[Mapping] = (), children: Iterable["Rule"] = (),
-                 meta: Mapping | None = None, line: int = 0, column: int = 0) -> None:
-        self.name = name
-        self.condition = condition
-        self.action = action
-        self.cases = [dict(c) for c in cases]
-        self.children = list(children)
-        self.meta = dict(meta or {})
-        self.line = line
-        self.column = column
-        self.case_positions: list[tuple[int, int]] = []
-        #: comment lines kept with the rule by the formatter (text after '#'; not compared)
-        self.comments: list[str] = []
+                 meta: Mapping | None = None, line: int = 0, column: int = 0,
+                 case_positions: Iterable[tuple[int, int]] = (),
+                 comments: Iterable[str] = ()) -> None:
+        children = tuple(children)
+        for child in children:
+            if not isinstance(child, Rule):
+                raise RuleError(f"a rule's exceptions are rules, got {type(child).__name__}")
+        self._set(name=name, condition=condition, action=action,
+                      cases=tuple(_frozen_case(c) for c in cases), children=children,
+                      meta=MappingProxyType(dict(meta or {})), line=line, column=column,
+                      case_positions=tuple(tuple(p) for p in case_positions),
+                      comments=tuple(comments))
+
+    def _set(self, **fields) -> None:
+        # fields are set here only: by the constructor, and by the parser for the comments of
+        # a rule it has just made (comments are not compared and do not classify)
+        for key, value in fields.items():
+            object.__setattr__(self, key, value)
+
+    def _with(self, **fields) -> "Rule":
+        """A new rule with ``fields`` replaced (a knowledge base's changes copy the path from
+        the top to what they change; everything else is shared, being immutable)."""
+        twin = object.__new__(Rule)
+        for key in Rule.__slots__:
+            object.__setattr__(twin, key, fields[key] if key in fields else getattr(self, key))
+        return twin
+
+    def __setattr__(self, key, value) -> None:
+        raise ReadOnlyError(f"rule {self.name!r} is immutable (cannot set {key!r}); change a "
+                            "knowledge base through its changes (refine, add_rule, remove_rule, "
+                            "add_cornerstone, remove_cornerstone)")
+
+    def __delattr__(self, key) -> None:
+        self.__setattr__(key, None)
+
+    def __reduce__(self):
+        return (_restore_rule, (self.name, self.condition, self.action,
+                                [dict(c) for c in self.cases], self.children, dict(self.meta),
+                                self.line, self.column, self.case_positions, self.comments))
+
+    def __copy__(self) -> "Rule":
+        return self
+
+    def __deepcopy__(self, memo) -> "Rule":
+        return self  # immutable and never changed in place: knowledge bases share rules
 
     def walk(self) -> Iterator["Rule"]:
         """This rule and all its exceptions, depth first, in source order."""
@@ -111,7 +142,7 @@ class Rule:
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Rule) and self._key() == other._key()
 
-    __hash__ = None  # mutable
+    __hash__ = None  # compared by structure
 
     def __repr__(self) -> str:
         return f"Rule({self.name!r}: if {self.condition.text()} then {self.action or 'none'})"
@@ -119,6 +150,12 @@ class Rule:
     def header(self) -> str:
         """``rule NAME: if CONDITION then ACTION``."""
         return f"rule {self.name}: if {self.condition.text()} then {self.action or 'none'}"
+
+
+def _restore_rule(name, condition, action, cases, children, meta, line, column,
+                  case_positions, comments) -> Rule:
+    return Rule(name, condition, action, cases=cases, children=children, meta=meta, line=line,
+                column=column, case_positions=case_positions, comments=comments)
 
 
 @dataclass(frozen=True)
@@ -187,13 +224,21 @@ class KnowledgeBase:
     :meth:`KnowledgeBase.empty`.
     """
 
+    #: single-case classifications answered by the loop after a change, before the tree is
+    #: compiled into a chain of closures (see :mod:`rdr_advice.compiled`)
+    chain_after = CHAIN_AFTER
+
     def __init__(self, *, schema: FeatureSchema, rules: Iterable[Rule] = (),
                  default: str | None = None, name: str | None = None, env: str | None = None,
                  path: str | None = None, warnings: Iterable = ()) -> None:
         if not isinstance(schema, FeatureSchema):
             raise RuleError(f"schema must be a FeatureSchema, got {type(schema).__name__}")
         self.schema = schema
-        self.top_rules: list[Rule] = list(rules)
+        top = tuple(rules)
+        for rule in top:
+            if not isinstance(rule, Rule):
+                raise RuleError(f"a knowledge base's rules are Rule objects, got "
+                                f"{type(rule).__name__}")
         if default is not None:
             schema.action_index(default)
         self.default = default
@@ -203,7 +248,7 @@ class KnowledgeBase:
         self.warnings = list(warnings)
         #: comment lines above the file's first declaration, kept by the formatter
         self.comments: list[str] = []
-        self._recompile()
+        self._set_top(top)
 
     @classmethod
     def empty(cls, schema: FeatureSchema, *, default: str | None = None, name: str | None = None,
@@ -213,56 +258,52 @@ class KnowledgeBase:
 
     # -- structure -------------------------------------------------------------------
     @property
+    def top_rules(self) -> tuple[Rule, ...]:
+        """The top-level rules (the root's exceptions), a tuple: the tree changes only through
+        the knowledge base's changes."""
+        return self._top
+
+    @property
     def rules(self) -> tuple[Rule, ...]:
         """Every rule, depth first in source order."""
-        return self._rules
+        return self.compiled.rules
 
     def __len__(self) -> int:
         return len(self.rules)
 
     def rule(self, name: str) -> Rule:
         """The rule called ``name`` (``RuleError`` with a suggestion when none is)."""
-        for r in self.rules:
-            if r.name == name:
-                return r
+        view = self.compiled
+        k = view.by_name.get(name) if isinstance(name, str) else None
+        if k is not None:
+            return view.rules[k]
         from .errors import did_you_mean
 
-        hint = did_you_mean(name, [r.name for r in self.rules])
+        hint = did_you_mean(str(name), view.names)
         extra = f"; did you mean {hint!r}?" if hint else ""
         raise RuleError(f"no rule named {name!r}{extra}", suggestion=hint)
 
-    def _block_of(self, parent: Rule | None) -> list[Rule]:
-        return self.top_rules if parent is None else parent.children
+    def _position(self, name: str) -> int:
+        self.rule(name)  # raises for an unknown name
+        return self.compiled.by_name[name]
 
-    def _lineage(self, name: str) -> list[tuple[list[Rule], int]]:
+    def _lineage(self, name: str) -> list[tuple[tuple[Rule, ...], int]]:
         """(block, index) pairs from the top level down to the rule called ``name``."""
-
-        def search(block, trail):
-            for i, r in enumerate(block):
-                here = trail + [(block, i)]
-                if r.name == name:
-                    return here
-                found = search(r.children, here)
-                if found:
-                    return found
-            return None
-
-        found = search(self.top_rules, [])
-        if not found:
-            self.rule(name)  # raises
-        return found
+        out, block = [], self._top
+        for i in self.compiled.trail(self._position(name)):
+            out.append((block, i))
+            block = block[i].children
+        return out
 
     def parent_of(self, name: str) -> Rule | None:
         """The rule whose exception ``name`` is (``None`` for a top-level rule)."""
-        lineage = self._lineage(name)
-        if len(lineage) == 1:
-            return None
-        block, i = lineage[-2]
-        return block[i]
+        view = self.compiled
+        parent = view.parents[self._position(name)]
+        return view.rules[parent] if parent >= 0 else None
 
     def cornerstones(self) -> list[tuple[str, dict]]:
-        """Every stored cornerstone case as ``(rule name, case)``."""
-        return [(r.name, c) for r in self.rules for c in r.cases]
+        """Every stored cornerstone case as ``(rule name, case)`` (the cases as new dicts)."""
+        return [(r.name, dict(c)) for r in self.rules for c in r.cases]
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, KnowledgeBase):
@@ -274,64 +315,38 @@ class KnowledgeBase:
     __hash__ = None
 
     def copy(self) -> "KnowledgeBase":
-        """An independent deep copy."""
-        twin = KnowledgeBase(schema=self.schema, rules=_copy.deepcopy(self.top_rules),
-                             default=self.default, name=self.name, env=self.env, path=self.path,
+        """An independent copy (rules are immutable, so the copies share them)."""
+        twin = KnowledgeBase(schema=self.schema, rules=self._top, default=self.default,
+                             name=self.name, env=self.env, path=self.path,
                              warnings=self.warnings)
         twin.comments = list(self.comments)
         return twin
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_view"] = None  # closures: made again on first use
+        return state
 
     def __repr__(self) -> str:
         label = f" {self.name!r}" if self.name else ""
         return f"<KnowledgeBase{label}: {len(self.rules)} rules, actions {list(self.schema.actions)}>"
 
-    # -- compiled views --------------------------------------------------------------
-    def _recompile(self) -> None:
-        # every change of the tree ends here (refine, commit, remove, load): what is derived
-        # from the tree is worked out again
-        self._rules = tuple(r for top in self.top_rules for r in top.walk())
-        conclusions = {}
+    # -- the compiled view -----------------------------------------------------------
+    def _set_top(self, top: tuple[Rule, ...]) -> None:
+        # every change of the tree ends here (construction, and each change's apply and
+        # revert): what is derived from the tree is dropped, and made again on first use
+        self._top = top
+        self._view = None
 
-        def conclude(block, path):
-            for r in block:
-                here = path + (r.name,)
-                conclusions[id(r)] = Conclusion(r.action, r.name, here)
-                conclude(r.children, here)
-
-        def compile_block(block):
-            return tuple((r.condition.compiled(), conclusions[id(r)], compile_block(r.children))
-                         for r in block)
-
-        conclude(self.top_rules, ())
-        # A loop over blocks classifies until the tree has been used CHAIN_AFTER times; then
-        # the chain of closures is compiled (see rdr_advice.inference), unless the tree is too
-        # deep to chain. Refinement changes the tree and classifies a few cases in between,
-        # which the loop does for less than a compilation costs.
-        self._root_conclusion = Conclusion(self.default, None, ())
-        self._conclusions = conclusions
-        self._chain = None
-        self._walks = 0
-        self._compiled = compile_block(self.top_rules)
-        self._read = tuple(sorted({f for r in self.rules for f in r.condition.features()},
-                                  key=self.schema.names.index))
-        self._batch_views: tuple | None = None  # made by the first batch classification
-
-    def _batch_plan(self) -> tuple:
-        """The tree as batch classification walks it (blocks of condition, features read,
-        depth-first position, children) and the action index of each position (the root's
-        last); worked out on first use after a change."""
-        if self._batch_views is None:
-            index = {a: i for i, a in enumerate(self.schema.actions)}
-            positions = {id(r): k for k, r in enumerate(self.rules)}
-
-            def batch_block(block):
-                return tuple((r.condition, tuple(sorted(r.condition.features())),
-                              positions[id(r)], batch_block(r.children)) for r in block)
-
-            self._batch_views = (batch_block(self.top_rules), np.array(
-                [index[r.action] if r.action is not None else -1 for r in self.rules]
-                + [index[self.default] if self.default is not None else -1], dtype=np.int64))
-        return self._batch_views
+    @property
+    def compiled(self) -> CompiledView:
+        """The compiled view of the tree (:mod:`rdr_advice.compiled`): every executor of
+        inference and the cell tables, made on first use after a change."""
+        view = self._view
+        if view is None:
+            view = self._view = CompiledView(self._top, self.schema, self.default,
+                                             chain_after=self.chain_after)
+        return view
 
     # -- inference -------------------------------------------------------------------
     def classify(self, case: Mapping) -> Conclusion:
@@ -343,9 +358,11 @@ class KnowledgeBase:
         this fast; ranges and enum values are not checked here: ``kb.schema.check(case)``
         validates a whole case.
         """
-        chain = self._chain
+        view = self._view
+        if view is None:
+            view = self.compiled
         try:
-            return chain(case) if chain is not None else self._walk(case)
+            return view.classify(case)
         except KeyError as err:
             raise RuleError(f"case is missing feature {err.args[0]!r}, which rule conditions "
                             "read") from None
@@ -355,25 +372,6 @@ class KnowledgeBase:
                                 f"{type(case).__name__}") from None
             raise
 
-    def _walk(self, case: Mapping) -> Conclusion:
-        # inference by a loop over the compiled blocks: for a tree just changed, or one too
-        # deep to chain
-        self._walks += 1
-        if self._walks == CHAIN_AFTER:
-            conclusions = self._conclusions
-            self._chain = compile_chain(self.top_rules, lambda r: conclusions[id(r)],
-                                        self._root_conclusion)
-        result = self._root_conclusion
-        block = self._compiled
-        while block:
-            for test, conclusion, children in block:
-                if test(case):
-                    result, block = conclusion, children
-                    break
-            else:
-                break
-        return result
-
     def classify_batch(self, columns: Mapping[str, Iterable]) -> np.ndarray:
         """Classify many cases at once.
 
@@ -382,55 +380,24 @@ class KnowledgeBase:
         order, ``-1`` for no advice. Each rule's condition is evaluated only on the rows that
         reach it.
         """
-        return self._batch_plan()[1][self.conclude_batch(columns)]
+        return self.compiled.classify_batch(columns)
 
     @property
     def features_read(self) -> tuple[str, ...]:
         """The features some rule's condition reads, in schema order."""
-        return self._read
+        return self.compiled.features_read
 
     def conclude_batch(self, columns: Mapping[str, Iterable]) -> np.ndarray:
         """Per row, the position in :attr:`rules` (depth first) of the rule that concludes it,
         ``-1`` for the root. ``columns`` as for :meth:`classify_batch`, which maps these
         positions to actions."""
-        encoded, rows = self.schema.encode_columns(columns, self._read)
-        out = np.full(rows, -1, dtype=np.int64)
-        self._classify_rows(self._batch_plan()[0], encoded, None, rows, out)
-        return out
-
-    def _classify_rows(self, block, columns, idx, rows, out) -> None:
-        for condition, names, position, children in block:
-            if idx is None:
-                mask = condition.mask(columns, rows)
-                fired = np.flatnonzero(mask)
-                rest = np.flatnonzero(~mask)
-            else:
-                sub = {n: columns[n][idx] for n in names}
-                mask = condition.mask(sub, idx.size)
-                fired = idx[mask]
-                rest = idx[~mask]
-            if fired.size:
-                out[fired] = position
-                if children:
-                    self._classify_rows(children, columns, fired, fired.size, out)
-            if not rest.size:
-                return
-            idx = rest
+        return self.compiled.conclude_batch(columns)
 
     def _concluding(self, case: Mapping) -> tuple[Rule | None, list[Rule]]:
         """The rule that concludes ``case`` (``None``: the root) and the rules that fired."""
-        fired: list[Rule] = []
-        block = self.top_rules
-        last = None
-        while block:
-            for r in block:
-                if r.condition.compiled()(case):  # callers pass checked cases
-                    fired.append(r)
-                    last, block = r, r.children
-                    break
-            else:
-                break
-        return last, fired
+        view = self.compiled
+        fired = view.fired(view.position(case))  # callers pass checked cases
+        return (fired[-1] if fired else None), fired
 
     def effective_condition(self, name: str) -> Condition:
         """The condition under which rule ``name`` is reached: the conditions on its path and the
@@ -536,20 +503,49 @@ class KnowledgeBase:
         return Proposal(new_rule, parent_name, case, tuple(conflicts), exempt)
 
     def commit(self, proposal: Proposal) -> Rule:
-        """Apply a :class:`Proposal` with no blocking conflicts (see :meth:`refine`)."""
+        """Apply a :class:`Proposal` with no blocking conflicts (see :meth:`refine`); returns
+        the new rule (:meth:`apply` returns the change)."""
+        return self.apply(proposal).rule
+
+    def apply(self, proposal: Proposal) -> AddRule:
+        """Apply a :class:`Proposal` with no blocking conflicts; returns the :class:`AddRule`
+        change (``change.revert()`` takes it back)."""
+        if not isinstance(proposal, Proposal):
+            raise RuleError(f"apply takes a Proposal (from propose), got "
+                            f"{type(proposal).__name__}")
         if proposal.blocking:
             raise CornerstoneConflict(list(proposal.blocking))
+        if proposal.rule.name in self.compiled.by_name:
+            raise DuplicateRuleName(proposal.rule.name)
         rule = proposal.rule
+        top = self._top
+        moved: dict[str, MovedCases] = {}
+        taken = list(rule.cases)
         for conflict in proposal.conflicts:
             owner = self.rule(conflict.owner)
-            owner.cases = [c for c in owner.cases if c != conflict.case]
-            owner.case_positions = []
-            if conflict.case not in rule.cases:  # the new rule's own case may be one of them
-                rule.cases.append(dict(conflict.case))
-        parent = self.rule(proposal.parent) if proposal.parent is not None else None
-        self._block_of(parent).append(rule)
-        self._recompile()
-        return rule
+            if conflict.owner not in moved:
+                moved[conflict.owner] = MovedCases(conflict.owner, owner.cases,
+                                                   owner.case_positions, ())
+            if conflict.case not in taken:  # the new rule's own case may be one of them
+                taken.append(conflict.case)
+        for name, m in moved.items():
+            gone = [c for c in proposal.conflicts if c.owner == name]
+            after = tuple(c for c in m.before if all(c != g.case for g in gone))
+            moved[name] = MovedCases(name, m.before, m.positions, after)
+            top = self._replace(top, name, lambda r, after=after: r._with(cases=after,
+                                                                         case_positions=()))
+        if len(taken) != len(rule.cases):
+            rule = Rule(rule.name, rule.condition, rule.action, cases=taken, meta=rule.meta)
+        parent = proposal.parent
+        index = len(self.rule(parent).children) if parent is not None else len(self._top)
+        self._edit(self._insert(top, parent, index, rule))
+        return AddRule(self, rule, parent, index, tuple(moved.values()))
+
+    def add_rule(self, case: Mapping, action, condition, *, name: str | None = None,
+                 exempt: Iterable[str] = (), meta: Mapping | None = None) -> AddRule:
+        """:meth:`refine`, returning the :class:`AddRule` change instead of the rule."""
+        return self.apply(self.propose(case, action, condition, name=name, exempt=exempt,
+                                       meta=meta))
 
     def refine(self, case: Mapping, action, condition, *, name: str | None = None,
                exempt: Iterable[str] = (), meta: Mapping | None = None) -> Rule:
@@ -561,17 +557,92 @@ class KnowledgeBase:
         :class:`CornerstoneConflict` listing each cornerstone whose action would change, unless
         the condition excludes it or its rule is in ``exempt`` (then the case moves to the new
         rule). ``meta`` is the rule's provenance (e.g. ``{"by": "alice", "episode": 3}``). A
-        refused change leaves the knowledge base as it was. Returns the new :class:`Rule`.
+        refused change leaves the knowledge base as it was. Returns the new :class:`Rule`
+        (:meth:`add_rule` returns the change).
         """
-        return self.commit(self.propose(case, action, condition, name=name, exempt=exempt,
-                                        meta=meta))
+        return self.add_rule(case, action, condition, name=name, exempt=exempt, meta=meta).rule
 
     def remove(self, name: str) -> Rule:
-        """Remove rule ``name`` and its exceptions (used by undo); returns it."""
-        block, i = self._lineage(name)[-1]
-        removed = block.pop(i)
-        self._recompile()
-        return removed
+        """Remove rule ``name`` and its exceptions; returns it (:meth:`remove_rule` returns the
+        change)."""
+        return self.remove_rule(name).rule
+
+    def remove_rule(self, name: str) -> RemoveRule:
+        """Remove rule ``name`` and its exceptions; returns the :class:`RemoveRule` change."""
+        view = self.compiled
+        k = self._position(name)
+        parent = view.parents[k]
+        change = RemoveRule(self, view.rules[k], view.names[parent] if parent >= 0 else None,
+                            view.slots[k])
+        self._edit(self._remove(self._top, name))
+        return change
+
+    def add_cornerstone(self, name: str, case: Mapping) -> AddCornerstone:
+        """Add ``case`` (checked against the schema) as the last cornerstone case of rule
+        ``name``; returns the :class:`AddCornerstone` change. ``cornerstone_errors`` reports a
+        case that does not get the rule's action."""
+        rule = self.rule(name)
+        case = MappingProxyType(self.schema.check(case))
+        change = AddCornerstone(self, name, case, rule.case_positions)
+        self._edit(self._replace(self._top, name, lambda r: r._with(
+            cases=r.cases + (case,), case_positions=())))
+        return change
+
+    def remove_cornerstone(self, name: str, case: Mapping) -> RemoveCornerstone:
+        """Remove the (first) cornerstone case of rule ``name`` equal to ``case``; returns the
+        :class:`RemoveCornerstone` change."""
+        rule = self.rule(name)
+        for i, stored in enumerate(rule.cases):
+            if stored == case:
+                break
+        else:
+            raise RuleError(f"rule {name!r} has no cornerstone case {dict(case)!r}")
+        change = RemoveCornerstone(self, name, stored, i, rule.case_positions)
+        self._edit(self._replace(self._top, name, lambda r: r._with(
+            cases=r.cases[:i] + r.cases[i + 1:], case_positions=())))
+        return change
+
+    def revert(self, change: Change) -> None:
+        """Take back ``change`` (one of this knowledge base's changes): the tree is exactly as
+        it was before it. Refused with :class:`RuleError`, changing nothing, when a later
+        change touched what it would put back."""
+        if not isinstance(change, Change):
+            raise RuleError(f"revert takes a change (from add_rule, remove_rule, ...), got "
+                            f"{type(change).__name__}")
+        if change.kb is not self:
+            raise RuleError("the change was made to another knowledge base")
+        change._revert(self)
+
+    # -- the tree's paths (changes rebuild the path from the top to what they change) -------
+    def _edit(self, top: tuple[Rule, ...]) -> None:
+        self._set_top(top)
+
+    def _rebuild(self, top, trail, edit):
+        """``top`` with the block at the end of ``trail`` (block indices, as
+        ``compiled.trail`` gives them; empty: the top level) replaced by ``edit(block)``."""
+        if not trail:
+            return edit(top)
+        i = trail[0]
+        rule = top[i]
+        return top[:i] + (rule._with(children=self._rebuild(rule.children, trail[1:], edit)),) \
+            + top[i + 1:]
+
+    def _replace(self, top, name: str, make) -> tuple[Rule, ...]:
+        trail = self.compiled.trail(self._position(name))
+        i = trail[-1]
+        return self._rebuild(top, trail[:-1],
+                             lambda block: block[:i] + (make(block[i]),) + block[i + 1:])
+
+    def _remove(self, top, name: str) -> tuple[Rule, ...]:
+        trail = self.compiled.trail(self._position(name))
+        i = trail[-1]
+        return self._rebuild(top, trail[:-1], lambda block: block[:i] + block[i + 1:])
+
+    def _insert(self, top, parent: str | None, index: int, rule: Rule) -> tuple[Rule, ...]:
+        trail = [] if parent is None else self.compiled.trail(self._position(parent))
+        if parent is None:
+            return top[:index] + (rule,) + top[index:]
+        return self._rebuild(top, trail, lambda block: block[:index] + (rule,) + block[index:])
 
     # -- helping the expert ------------------------------------------------------------
     def difference(self, case: Mapping) -> list[Difference]:

@@ -409,14 +409,11 @@ def _sampled_coverage(kb: KnowledgeBase, within: Condition | None, samples: int,
         keep = np.flatnonzero(within.mask(encoded, rows))
         if keep.size == 0:
             raise ConfigError(f"no sampled state satisfies within '{within.text()}'")
-        columns = {k: v[keep] for k, v in columns.items()}
         encoded = {k: v[keep] for k, v in encoded.items()}
         rows = keep.size
-    actions = kb.classify_batch(columns)
     rules = kb.rules
-    concluding = np.full(rows, -1, dtype=np.int64)
-    _walk_rows(kb.top_rules, {r.name: i for i, r in enumerate(rules)}, encoded, None, rows,
-               concluding)
+    concluding = kb.compiled.conclude_encoded(encoded, rows)
+    actions = kb.compiled.actions[concluding]
     n = float(rows)
     rule_counts = np.bincount(concluding + 1, minlength=len(rules) + 1)
     action_counts = np.bincount(actions + 1, minlength=len(kb.schema.actions) + 1)
@@ -460,25 +457,6 @@ def uniform_columns(schema: FeatureSchema, n: int, rng: np.random.Generator) -> 
             columns[feat.name] = (int(low) + k if feat.kind == "int"
                                   else np.round(feat.low + k * feat.step, 12))
     return columns
-
-
-def _walk_rows(block, index, columns, idx, rows, out) -> None:
-    """Record in ``out`` the index of the rule that concludes each row (as inference does)."""
-    for rule in block:
-        if idx is None:
-            mask = rule.condition.mask(columns, rows)
-            fired, rest = np.flatnonzero(mask), np.flatnonzero(~mask)
-        else:
-            sub = {name: columns[name][idx] for name in rule.condition.features()}
-            mask = rule.condition.mask(sub, idx.size)
-            fired, rest = idx[mask], idx[~mask]
-        if fired.size:
-            out[fired] = index[rule.name]
-            if rule.children:
-                _walk_rows(rule.children, index, columns, fired, fired.size, out)
-        if not rest.size:
-            return
-        idx = rest
 
 
 # ---------------------------------------------------------------------------------------------

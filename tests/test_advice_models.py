@@ -215,7 +215,7 @@ def test_rule_advice_refines_each_runs_knowledge_base_with_the_handed_rule():
     assert look.value.tolist() == [-1, 0]
     assert look.entry.tolist() == [-1, 1]
     assert [r.name for r in model.kbs[1].rules] == ["falling"]
-    assert model.kbs[1].rules[0].cases == [{"position": -0.7, "velocity": -0.01}]
+    assert model.kbs[1].rules[0].cases == ({"position": -0.7, "velocity": -0.01},)
     assert model.kbs[0].rules == ()
     # the rule generalises: another falling state on the left is covered
     assert model.lookup(mc_states([[-1.0, -0.03], [-1.0, -0.03]])).value.tolist() == [-1, 0]

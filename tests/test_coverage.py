@@ -1,6 +1,5 @@
 """Coverage of a knowledge base: exact shares from the conditions, and sampled estimates."""
 
-import copy
 import itertools
 import re
 from fractions import Fraction as F
@@ -252,12 +251,14 @@ def test_sampled_total_agrees_with_exact_on_random_kbs(text):
         assert abs(sample.per_action[action] - share) <= 5 * sample.standard_errors.per_action[action] + 1e-3
 
 
-def _find(rules, name):
-    for rule in rules:
-        for node in rule.walk():
-            if node.name == name:
-                return node
-    raise LookupError(name)
+def _with_exception(block, parent: str, added):
+    """``block`` (rules) with ``added`` as the last exception of rule ``parent``, rebuilt
+    (rules are immutable)."""
+    return tuple(
+        Rule(r.name, r.condition, r.action, cases=r.cases, meta=r.meta,
+             children=(*r.children, added) if r.name == parent
+             else _with_exception(r.children, parent, added))
+        for r in block)
 
 
 @SETTINGS
@@ -268,10 +269,9 @@ def test_adding_an_exception_never_changes_coverage_outside_its_parents_region(t
     parent = data.draw(st.sampled_from([r.name for r in kb.rules]))
     new_condition = parse_condition(data.draw(condition()), kb.schema)
     action = data.draw(st.sampled_from(ACTIONS))
-    rules = copy.deepcopy(kb.top_rules)
-    _find(rules, parent).children.append(
-        Rule("added", new_condition, None if action == "none" else action))
-    refined = KnowledgeBase(schema=kb.schema, rules=rules, default=kb.default)
+    added = Rule("added", new_condition, None if action == "none" else action)
+    refined = KnowledgeBase(schema=kb.schema, rules=_with_exception(kb.top_rules, parent, added),
+                            default=kb.default)
     outside = Not(kb.effective_condition(parent))
     try:
         before = coverage(kb, within=outside)

@@ -18,7 +18,7 @@ from rdr_advice import RuleError, RuleSyntaxError
 from rdr_advice.cli import main
 from rdr_advice.conditions import Comparison, FeatureRef, Membership, Not
 from rdr_advice.limits import MAX_EXCEPT_DEPTH, MAX_NESTING, MAX_TEXT_CHARS, MAX_TOKEN_CHARS
-from rdr_advice.rdr import Rule
+from rdr_advice.rdr import KnowledgeBase, Rule
 
 CLI = os.path.join(os.path.dirname(sys.executable), "rdr-advice")
 
@@ -141,16 +141,18 @@ def test_refine_refuses_text_conditions_with_overflowing_numbers_with_a_position
     ({"m": math.nan}, "meta 'm' of rule 'r' is nan"),
     ({"m": "left\u202eright"}, "meta 'm' of rule 'r' holds the Bidi control character U+202E"),
 ], ids=["nan", "bidi"])
-def test_dumps_refuses_a_knowledge_base_changed_in_code_that_would_not_reload(meta, message):
-    kb = rdr_advice.loads(HEADER + "rule r: if x < 0.5 then a\n")
-    kb.rule("r").meta.update(meta)
+def test_dumps_refuses_a_knowledge_base_built_in_code_that_would_not_reload(meta, message):
+    loaded = rdr_advice.loads(HEADER + "rule r: if x < 0.5 then a\n")
+    rule = loaded.rule("r")
+    kb = KnowledgeBase(schema=loaded.schema,
+                       rules=[Rule("r", rule.condition, rule.action, meta=meta)])
     with pytest.raises(RuleError, match=re.escape(message)):
         kb.dumps()
 
 
 def test_dumps_refuses_a_condition_set_in_code_to_nan():
-    kb = rdr_advice.loads(HEADER)
-    kb.top_rules.append(Rule("r", Comparison((FeatureRef("x"), math.nan), ("<",)), "a"))
+    kb = KnowledgeBase(schema=rdr_advice.loads(HEADER).schema,
+                       rules=[Rule("r", Comparison((FeatureRef("x"), math.nan), ("<",)), "a")])
     with pytest.raises(RuleError, match="the condition of rule 'r'"):
         kb.dumps()
 

@@ -14,7 +14,7 @@ def test_refine_adds_the_rule_where_rdr_puts_it_and_stores_the_cornerstone():
     case = state(position=-0.7, velocity=-0.01, blocked=True)
     rule = kb.refine(case, "do_nothing", "blocked", name="stuck")
     assert kb.parent_of("stuck").name == "falling"  # falling concluded the case
-    assert rule.cases == [kb.schema.check(case)]
+    assert rule.cases == (kb.schema.check(case),)
     assert kb.classify(case).action == "do_nothing"
     assert kb.classify(case).path == ("left_slope", "falling", "stuck")
 
@@ -57,7 +57,7 @@ def test_exempted_cornerstone_moves_to_the_new_rule():
     cornerstone = dict(kb.rule("left_slope").cases[0])
     case = state(position=-0.8, velocity=0.02, speed=2.0)
     rule = kb.refine(case, "push_left", "position < -0.6", name="too_far", exempt=["left_slope"])
-    assert cornerstone in rule.cases and kb.rule("left_slope").cases == []
+    assert cornerstone in rule.cases and kb.rule("left_slope").cases == ()
     assert not kb.cornerstone_errors()
 
 

@@ -55,7 +55,7 @@ def test_a_rule_goes_where_rdr_puts_it_and_is_saved_with_a_journal_entry(session
     on_disk = rdr_advice.load(rules_file)
     assert on_disk == session.kb
     assert on_disk.rule("falling").meta["by"] == "tester"
-    assert on_disk.rule("falling").cases == [state(-0.8, -0.03)]
+    assert on_disk.rule("falling").cases == (state(-0.8, -0.03),)
     (entry,) = journal(rules_file)
     assert entry["op"] == "add" and entry["rule"] == "falling"
     assert entry["parent"] == "left_slope" and entry["rules"] == 2
@@ -85,7 +85,7 @@ def test_exempt_accepts_the_refused_rule_and_moves_the_cornerstone(session, rule
     assert not reply.error, reply.text
     assert "1 exempted cornerstone case of left_slope now belongs to r2" in reply.text
     kb = rdr_advice.load(rules_file)
-    assert kb.rule("left_slope").cases == []
+    assert kb.rule("left_slope").cases == ()
     assert state(-0.7, 0.01) in kb.rule("r2").cases
     assert journal(rules_file)[-1]["exempt"] == ["left_slope"]
 

@@ -34,10 +34,12 @@ import numpy as np
 from ..errors import ConfigError, CornerstoneConflict
 from ..checks import positive_int
 from .base import INFORMATIVE, AdviceModel, HandedRule, Lookup, check_advice_type
-from .cells import (cell_index, conclude_table, condition_constants, join_constants,
-                    kb_constants, with_constants)
+from ..compiled import ONE_BY_ONE
+from ..cells import (cell_index, condition_constants, join_constants, kb_constants,
+                     with_constants)
 
 __all__ = ["RuleAdvice", "rule_region"]
+
 
 
 def rule_region(kb, rule_name: str):
@@ -51,22 +53,6 @@ def rule_region(kb, rule_name: str):
     parts = [kb.effective_condition(rule_name)]
     parts.extend(Not(child.condition) for child in rule.children)
     return conjunction(parts)
-
-
-class _Tree:
-    """One tree structure: a representative knowledge base and its rules' actions."""
-
-    def __init__(self, kb) -> None:
-        index = {a: i for i, a in enumerate(kb.schema.actions)}
-        self.kb = kb
-        self.names = [rule.name for rule in kb.rules]
-        self.actions = np.asarray([index[r.action] if r.action is not None else -1
-                                   for r in kb.rules] + [-1], dtype=np.int64)  # [-1]: no rule
-        self.read = kb.features_read
-
-    def classify(self, columns) -> np.ndarray:
-        """Per row, the depth-first position of the concluding rule (``-1``: the root)."""
-        return self.kb.conclude_batch(columns)
 
 
 def _signature(block) -> tuple:
@@ -103,6 +89,8 @@ class RuleAdvice(AdviceModel):
         self.n_actions = len(kb.schema.actions)
         self.kbs = [kb.copy() for _ in range(self.n_runs)]
         self._root_action = (kb.schema.action_index(kb.default) if kb.default is not None else -1)
+        self._action_index = {a: i for i, a in enumerate(kb.schema.actions)}
+        self._action_index[None] = -1
         self._serials: list[dict[str, int]] = []
         for one in self.kbs:
             self._serials.append({r.name: k + 1 for k, r in enumerate(one.rules)})
@@ -114,6 +102,7 @@ class RuleAdvice(AdviceModel):
         self._union: Mapping[str, frozenset[float]] | None = None  # of all runs' constants
         self._stale = set(range(self.n_runs))
         self._tables: tuple | None = None
+        self._refused: Mapping | None = None  # the union of constants that cannot be tabulated
         self._version = 0
         self._parsed: dict = {}  # condition text of handed rules -> its Condition
         self._by_signature: dict = {}  # (tree signature, root action) -> cell positions, actions
@@ -133,7 +122,7 @@ class RuleAdvice(AdviceModel):
             by_signature.setdefault(_signature(kb.top_rules), []).append(run)
         groups = []
         for runs in by_signature.values():
-            tree = _Tree(self.kbs[runs[0]])
+            tree = self.kbs[runs[0]].compiled  # runs of one structure share its batches
             serials = np.zeros((len(runs), len(tree.names) + 1), dtype=np.int64)
             for row, run in enumerate(runs):
                 names = [r.name for r in self.kbs[run].rules]  # same structure, own names
@@ -154,7 +143,24 @@ class RuleAdvice(AdviceModel):
             index, values, entries, rowbase = tables
             flat = index.cells(states) + rowbase
             return Lookup(values[flat], entries[flat])  # fancy indexing: faster than take
+        if self.n_runs <= ONE_BY_ONE:
+            return self._lookup_one_by_one(states)
         return self._lookup_by_structure(states)
+
+    def _lookup_one_by_one(self, states) -> Lookup:
+        # a few runs: each run's case through its knowledge base's single-case executor (the
+        # compiled chain), far cheaper than a batch's masks over one or two rows
+        root = self._root_action
+        value = [root] * self.n_runs
+        entry = [0 if root >= 0 else -1] * self.n_runs
+        action_index = self._action_index
+        for run, kb in enumerate(self.kbs):
+            concluded = kb.compiled.classify(states.case(run))
+            if concluded.rule is not None:
+                act = action_index[concluded.action]
+                value[run] = act
+                entry[run] = self._serials[run][concluded.rule] if act >= 0 else -1
+        return Lookup(np.array(value, dtype=np.int64), np.array(entry, dtype=np.int64))
 
     def _changed(self, run: int | None, added=None) -> None:
         """Run ``run``'s rules changed (``None``: every run's, or the root's default);
@@ -184,9 +190,14 @@ class RuleAdvice(AdviceModel):
             return None
         if self._union is None:
             self._union = functools.reduce(join_constants, self._constants, {})
+        if self._union is self._refused:
+            # tried for these constants already (more than MAX_CELLS cells, say): not again
+            # until a change brings new constants
+            return None
         index = cell_index(self.schema, self._union)
         if self._tables is None or self._tables[0] is not index:
             if index.n_cells * self.n_runs > (1 << 22):
+                self._refused = self._union
                 return None
             size = index.n_cells
             values = np.full(self.n_runs * size, self._root_action, dtype=np.int64)
@@ -210,9 +221,10 @@ class RuleAdvice(AdviceModel):
             key = (_signature(kb.top_rules), root)
             shared = by_signature.get(key)
             if shared is None:
-                position = conclude_table(kb, index)
+                position = kb.compiled.table(index)
                 if position is None:
                     self._tables = None
+                    self._refused = self._union
                     return None
                 actions = np.asarray([index_of[r.action] if r.action is not None else -1
                                       for r in kb.rules] + [root], dtype=np.int64)
@@ -233,15 +245,15 @@ class RuleAdvice(AdviceModel):
             self._groups = self._build_groups()
         value = np.full(self.n_runs, self._root_action, dtype=np.int64)
         entry = np.full(self.n_runs, 0 if self._root_action >= 0 else -1, dtype=np.int64)
-        features = states.features
         for rows, tree, serials in self._groups:
             if not tree.names:
                 continue
+            features = states.features
             if rows is None:
-                cols = {k: features[k] for k in tree.read}
+                cols = {k: features[k] for k in tree.features_read}
             else:
-                cols = {k: np.asarray(features[k])[rows] for k in tree.read}
-            position = tree.classify(cols)
+                cols = {k: np.asarray(features[k])[rows] for k in tree.features_read}
+            position = tree.conclude_batch(cols)
             n = position.shape[0]
             fired = position >= 0
             act = np.where(fired, tree.actions[position], self._root_action)

@@ -98,6 +98,8 @@ class _Change:
 
     rule: str
     cases_before: dict[str, list[dict]] = field(default_factory=dict)
+    #: the knowledge base's change (:class:`rdr_advice.changes.AddRule`), which undo reverts
+    applied: object = None
 
 
 @dataclass(frozen=True)
@@ -531,8 +533,9 @@ class Session:
         the change back before the error goes on."""
         before = {c.owner: [dict(x) for x in self.kb.rule(c.owner).cases]
                   for c in proposal.conflicts}
-        rule = self.kb.commit(proposal)
-        change = _Change(rule.name, before)
+        applied = self.kb.apply(proposal)
+        rule = applied.rule
+        change = _Change(rule.name, before, applied)
         entry = {"op": "add", "rule": rule.name, "parent": proposal.parent,
                  "text": rule.header(), "case": dict(proposal.case),
                  "exempt": sorted({c.owner for c in proposal.conflicts}),
@@ -554,11 +557,10 @@ class Session:
         return Reply(text)
 
     def _take_back(self, change: _Change):
-        """Remove the change's rule and give moved cornerstone cases back; returns the rule."""
-        removed = self.kb.remove(change.rule)
-        for owner, cases in change.cases_before.items():
-            self.kb.rule(owner).cases = [dict(c) for c in cases]
-        return removed
+        """Revert the change (its rule goes, moved cornerstone cases go back); returns the
+        rule."""
+        self.kb.revert(change.applied)
+        return change.applied.rule
 
     def _store(self, entry: dict) -> None:
         """Journal ``entry`` (with the hashes of the text it saves and of the file it

@@ -28,8 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..advice.base import INFORMATIVE, ZERO, HandedRule, check_advice_type, count_true
-from ..advice.cells import cell_index, conclude_table, kb_constants
-from ..advice.rules import _Tree, rule_region
+from ..advice.rules import rule_region
 from ..errors import ConfigError
 from .base import Query, Response, User
 from .presets import UserProfile
@@ -57,24 +56,7 @@ class RuleUser(User):
         self.profile = profile
         self.advice_type = INFORMATIVE
         self.n_actions = len(kb.schema.actions)
-        self._tree = _Tree(kb)
-        self._root = kb.schema.action_index(kb.default) if kb.default is not None else -1
         self._regions: dict[str, str] = {}
-        self._tables: tuple | None | bool = False  # False: not built yet; None: not possible
-
-    def _cell_tables(self):
-        """The knowledge base as cell tables (:mod:`rdr_advice.advice.cells`): the index and
-        the position and action of every cell; ``None`` when it cannot be tabulated."""
-        if self._tables is False:
-            self._tables = None
-            constants = kb_constants(self.kb)
-            if constants is not None:
-                index = cell_index(self.kb.schema, constants)
-                position = conclude_table(self.kb, index)
-                if position is not None:
-                    action = np.where(position >= 0, self._tree.actions[position], self._root)
-                    self._tables = (index, position, action)
-        return self._tables
 
     def conclusions(self, states) -> tuple[np.ndarray, np.ndarray]:
         """Per row: the action the knowledge base concludes (``-1`` none) and the depth-first
@@ -84,18 +66,9 @@ class RuleUser(User):
 
     def _conclusions(self, states) -> tuple[np.ndarray, object]:
         """:meth:`conclusions` with the positions as a function that works them out (most
-        steps need only the actions)."""
-        if not self._tree.names:
-            return (np.full(states.n, self._root, dtype=np.int64),
-                    lambda: np.full(states.n, -1, dtype=np.int64))
-        tables = self._cell_tables()
-        if tables is not None:
-            index, position, action = tables
-            cells = index.cells(states)
-            return action[cells], lambda: position[cells]
-        position = self.kb.conclude_batch({k: states.features[k] for k in self.kb.features_read})
-        action = np.where(position >= 0, self._tree.actions[position], self._root)
-        return action, lambda: position
+        steps need only the actions): the knowledge base's compiled view, through its cell
+        table where it has one (:meth:`rdr_advice.compiled.CompiledView.conclude_states`)."""
+        return self.kb.compiled.conclude_states(states)
 
     def region(self, rule_name: str) -> str:
         """The condition text handed over with ``rule_name`` (cached)."""
@@ -153,7 +126,7 @@ class RuleUser(User):
             pos = int(position[run])
             if pos < 0:  # the root's default concluded: no rule to hand over
                 continue
-            rule_name = self._tree.names[pos]
+            rule_name = self.kb.compiled.names[pos]
             rules[int(run)] = HandedRule(
                 condition=self.region(rule_name), action=names[int(action[run])],
                 name=rule_name, source=f"{self.kb.name or 'rules'}:{rule_name}")

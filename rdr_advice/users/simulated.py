@@ -33,7 +33,6 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from ..advice.base import EVALUATIVE, INFORMATIVE, check_advice_type, count_true
-from ..advice.cells import cell_index, kb_constants
 from ..advice.states import States
 from ..errors import ConfigError
 from .base import Query, Response, User
@@ -64,29 +63,10 @@ class KnowledgeOracle(Oracle):
     def __init__(self, kb) -> None:
         self.kb = kb
         self.n_actions = len(kb.schema.actions)
-        self._tables: tuple | None | bool = False  # False: not built yet; None: not possible
-
-    def _cell_tables(self):
-        """The knowledge base's classification as a cell table (see
-        :mod:`rdr_advice.advice.cells`), or ``None`` when it cannot be tabulated."""
-        if self._tables is False:
-            self._tables = None
-            constants = kb_constants(self.kb)
-            if constants is not None and self.kb.features_read:
-                index = cell_index(self.kb.schema, constants)
-                columns = index.representatives()
-                if columns is not None:
-                    action = np.asarray(self.kb.classify_batch(
-                        {n: columns[n] for n in self.kb.features_read}), dtype=np.int64)
-                    self._tables = (index, action)
-        return self._tables
 
     def actions(self, states: States) -> np.ndarray:
-        tables = self._cell_tables()
-        if tables is not None:
-            index, action = tables
-            return action[index.cells(states)]
-        return np.asarray(self.kb.classify_batch(states.features), dtype=np.int64)
+        # the knowledge base's compiled view: its cell table where it has one, else a batch
+        return self.kb.compiled.conclude_states(states)[0]
 
 
 class StateUser(User):
