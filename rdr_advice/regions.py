@@ -195,28 +195,55 @@ class _Atoms:
                     raise NotABox(f"feature {self.feature.name!r} compared with "
                                   f"{lit.value!r}") from None
         elif self.mode == "continuous":
+            # atoms in value order: point 0, interval (0, 1), point 1, ...; a registered value
+            # is a point or outside the range, so the atoms below it, at it and above it are
+            # three runs (found by bisection: a literal costs O(log atoms), not O(atoms))
             value = _number(self.feature, lit)
-            for i, p in enumerate(self.points):
-                if compare(p, value):
-                    mask |= 1 << (2 * i)
-                if i + 1 < len(self.points):
-                    a, b = p, self.points[i + 1]
-                    if a < value < b:
-                        raise NotABox(f"literal {lit.text()} was not registered in this universe")
-                    # every x in (a, b) is above value (value <= a) or below it (value >= b)
-                    stand_in = math.inf if value <= a else -math.inf
-                    if compare(stand_in, value):
-                        mask |= 1 << (2 * i + 1)
+            k = bisect_left(self.points, value)
+            if k < len(self.points) and self.points[k] == value:
+                below, at = 2 * k, 1
+            elif k in (0, len(self.points)):
+                below, at = min(2 * k, self.count), 0
+            else:
+                raise NotABox(f"literal {lit.text()} was not registered in this universe")
+            mask = _runs_mask(lit.op, below, at, self.count)
         else:
-            value = _number(self.feature, lit)
-            for i in range(self.count):
-                first = compare(self.value(self.starts[i]), value)
-                last = compare(self.value(self.starts[i + 1] - 1), value)
-                if first != last:
-                    raise NotABox(f"literal {lit.text()} was not registered in this universe")
-                if first:
-                    mask |= 1 << i
+            mask = self._grid_mask(lit, compare)
         self._literal_cache[key] = mask
+        return mask
+
+    def _grid_mask(self, lit: Literal, compare) -> int:
+        """:meth:`literal_mask` of a grid: the atoms (runs of grid values) where ``lit`` holds
+        are a prefix (``<``, ``<=``), a suffix (``>``, ``>=``) or at most one atom (``==``; its
+        complement for ``!=``), found by bisection over the atoms."""
+        value = _number(self.feature, lit)
+        count, starts, at = self.count, self.starts, self.value
+
+        def first(i):
+            return at(starts[i])
+
+        def last(i):
+            return at(starts[i + 1] - 1)
+
+        atoms = range(count)
+        if lit.op in ("<", "<="):
+            n = bisect_left(atoms, True, key=lambda i: not compare(last(i), value))
+            consistent = n == count or not compare(first(n), value)
+            mask = (1 << n) - 1
+        elif lit.op in (">", ">="):
+            n = bisect_left(atoms, True, key=lambda i: compare(first(i), value))
+            consistent = n == 0 or not compare(last(n - 1), value)
+            mask = self.full ^ ((1 << n) - 1)
+        else:
+            k = self._count_below(value)
+            on_grid = k < self.size and at(k) == value
+            n = bisect_right(starts, k) - 1  # the atom holding grid value k
+            consistent = not on_grid or starts[n + 1] - starts[n] == 1
+            mask = 1 << n if on_grid else 0
+            if lit.op == "!=":
+                mask = self.full & ~mask
+        if not consistent:
+            raise NotABox(f"literal {lit.text()} was not registered in this universe")
         return mask
 
     # -- measure and description -----------------------------------------------------
@@ -324,6 +351,25 @@ class _Atoms:
         if best.is_point:
             return best.low
         return best.low + (best.high - best.low) / 2
+
+
+def _runs_mask(op: str, below: int, at: int, count: int) -> int:
+    """The atoms where ``x OP value`` holds, for ``below`` atoms wholly below the value and
+    ``at`` (0 or 1) atoms equal to it, of ``count``."""
+    def span(first: int, end: int) -> int:  # atoms first .. end - 1
+        return ((1 << end) - 1) ^ ((1 << first) - 1) if end > first else 0
+
+    if op == "<":
+        return span(0, below)
+    if op == "<=":
+        return span(0, below + at)
+    if op == ">":
+        return span(below + at, count)
+    if op == ">=":
+        return span(below, count)
+    if op == "==":
+        return span(below, below + at)
+    return span(0, count) & ~span(below, below + at)  # !=
 
 
 def _grid_size(feature: Feature) -> int:
@@ -558,6 +604,41 @@ def kb_literals(kb) -> Iterator[Literal]:
         yield from rule.condition.literals()
 
 
+class _Earlier(Sequence):
+    """The first ``n`` names of a block's shared list (a rule's earlier siblings), a tuple-like
+    view: storing a tuple per rule would cost quadratic time and memory in a long block."""
+
+    __slots__ = ("_names", "_n")
+
+    def __init__(self, names: list[str], n: int) -> None:
+        self._names = names
+        self._n = n
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return tuple(self)[i]
+        if not -self._n <= i < self._n:
+            raise IndexError(i)
+        return self._names[i % self._n]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names[:self._n]) if self._n < 64 else (
+            self._names[k] for k in range(self._n))
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, (tuple, _Earlier)):
+            return tuple(self) == tuple(other)
+        return NotImplemented
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return repr(tuple(self))
+
+
 @dataclass(frozen=True)
 class RuleRegion:
     """Where one rule stands in the state space.
@@ -566,14 +647,14 @@ class RuleRegion:
     its parent is reached (``parent_reach``); ``reach``: where it is reached (fires), i.e.
     ``within_parent`` less its earlier siblings' conditions; ``concludes``: where it has the last
     word, i.e. ``reach`` less its exceptions' conditions. ``earlier`` names its earlier
-    siblings, ``depth`` is 1 for a top-level rule.
+    siblings (a read-only sequence), ``depth`` is 1 for a top-level rule.
     """
 
     name: str
     action: str | None
     parent: str | None
     depth: int
-    earlier: tuple[str, ...]
+    earlier: Sequence[str]
     condition: Region
     parent_reach: Region
     within_parent: Region
@@ -611,7 +692,8 @@ def analyse(kb, universe: Universe, space: Region | None = None) -> TreeRegions:
                 reach = universe.coalesce(reach)
             concludes = block(rule.children, rule, reach, depth + 1) if rule.children else reach
             out[rule.name] = RuleRegion(rule.name, rule.action, parent.name if parent else None,
-                                        depth, tuple(earlier), condition, parent_reach, within,
+                                        depth, _Earlier(earlier, len(earlier)), condition,
+                                        parent_reach, within,
                                         reach, concludes)
             earlier.append(rule.name)
             if remaining and reach:

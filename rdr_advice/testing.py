@@ -610,8 +610,21 @@ def _why_unreachable(kb, tree: TreeRegions, rule, where) -> tuple[Finding, Findi
                        f"'{text}' holds for no state that reaches its parent {parent!r}",
                        related=(parent,), **where), None
     universe = tree.universe
-    by = tuple(s for s in regions.earlier
-               if universe.overlaps(regions.within_parent, tree.rules[s].reach))
+    # the earlier siblings whose reach meets the rule's region within its parent: sibling s
+    # reaches the part of that region that no sibling before s takes, so walk them in order
+    # with what is left, and stop when nothing is (near-linear; testing each sibling's reach
+    # made verification quadratic in the length of a block)
+    by, left = [], regions.within_parent
+    for sibling in regions.earlier:
+        condition = tree.rules[sibling].condition
+        if universe.overlaps(left, condition):
+            by.append(sibling)
+            left = universe.difference(left, condition)
+            if len(left) > 8:
+                left = universe.coalesce(left)
+            if not left:
+                break
+    by = tuple(by)
     names = ", ".join(repr(s) for s in by)
     plural = "siblings" if len(by) > 1 else "sibling"
     unreachable = Finding("unreachable", name, f"rule {name!r} is unreachable: it is shadowed "
