@@ -38,6 +38,7 @@ __all__ = [
     "Command",
     "Show", "Why", "Advise", "NewRule", "Exempt", "Suggest", "Cases", "Rules", "SetState",
     "Reset", "Undo", "Save", "Continue", "Quit", "Help", "Propose", "Accept", "Reject",
+    "Frame",
     "ALL",
     "parse_command",
     "command_error",
@@ -65,6 +66,7 @@ COMMAND_HELP: dict[str, tuple[str, str]] = {
                                   "one at a time; without FILE, show the current one"),
     "accept": ("accept", "add the proposed rule, checked against the cornerstone cases"),
     "reject": ("reject [all]", "skip the proposed rule (all: end the review)"),
+    "frame": ("frame", "write the current state's frame to a PNG and print its path"),
     "help": ("help [COMMAND]", "this list, or one command's usage"),
 }
 COMMAND_NAMES: tuple[str, ...] = tuple(COMMAND_HELP)
@@ -229,6 +231,13 @@ class Reject(Command):
     all: bool = False
 
 
+@dataclass(frozen=True)
+class Frame(Command):
+    """``frame``: the current state's frame as a PNG."""
+
+    name = "frame"
+
+
 def command_error(message: str, column: int, line: str) -> RuleError:
     """An error in the command ``line`` at the 1-based ``column`` (``0``: no place in it)."""
     return RuleError(message, path=COMMAND_PATH, line=1, column=max(column, 0),
@@ -341,6 +350,8 @@ class _Walker:
             return Accept(column)
         if kind == "reject_cmd":
             return Reject(column, bool(parts))
+        if kind == "frame_cmd":
+            return Frame(column)
         raise self.error(f"no command {kind!r}", word)  # pragma: no cover - the grammar's
 
     # -- the parts of commands -----------------------------------------------------------
