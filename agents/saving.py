@@ -38,6 +38,7 @@ from rdr_advice.checks import is_int, positive_int
 from rdr_advice.errors import ConfigError, RuleError
 from rdr_advice.schema import FeatureSchema
 from rdr_advice.store import atomic_write_bytes, atomic_write_text, read_text
+from rdr_advice.wording import counted
 
 __all__ = ["SAVE_FORMAT", "SAVE_VERSION", "SavedAgent", "Rollout", "save_q_tables",
            "save_description", "load_agent", "rollout", "dqn_checkpoint"]
@@ -109,7 +110,7 @@ def save_q_tables(folder, q: np.ndarray, runs) -> Path:
     q = np.asarray(q, dtype=np.float64)
     runs = np.asarray(list(runs), dtype=np.int64)
     if q.ndim != 3 or q.shape[0] != runs.shape[0]:
-        raise ConfigError(f"expected (R, S, A) Q-tables for {runs.shape[0]} run(s), got shape "
+        raise ConfigError(f"expected (R, S, A) Q-tables for {counted(runs.shape[0], 'run')}, got shape "
                           f"{q.shape}")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -181,7 +182,7 @@ def _load_q(path: str, n_runs: int) -> np.ndarray:
         raise RuleError("not the Q-tables of a saved agent (not an .npz archive holding a "
                         "numeric array 'q')", path=path) from None
     if q.ndim != 3 or q.shape[0] != n_runs or not np.isfinite(q).all():
-        raise RuleError(f"expected finite (R, S, A) Q-tables for {n_runs} run(s), got shape "
+        raise RuleError(f"expected finite (R, S, A) Q-tables for {counted(n_runs, 'run')}, got shape "
                         f"{q.shape}", path=path)
     return q
 

@@ -44,6 +44,7 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 import rdr_advice  # noqa: E402
+from rdr_advice.wording import counted  # noqa: E402
 from agents.factory import build_tabular_agent  # noqa: E402
 from rdr_advice.agent_names import AgentSpec, resolve_agent  # noqa: E402
 from rdr_advice.experiments.statistics import final_means, mean_interval  # noqa: E402
@@ -137,7 +138,7 @@ def run_world(world: str, *, runs: int, episodes: int, seed: int, out: str) -> N
         induction = induce(rows, actions, schema,
                            config=InduceConfig(max_rules=MAX_RULES, seed=seed, merge=merge))
         if not merge and induction.text == merged_text:
-            print(f"{name}: the same {induction.boxes} rule(s) (one box each): not trained again")
+            print(f"{name}: the same {counted(induction.boxes, 'rule')} (one box each): not trained again")
             continue
         merged_text = induction.text if name == "rule-induced" else None
         suffix = name.removeprefix("rule-")

@@ -17,6 +17,11 @@ number: there is no action to learn); a log without any interaction is an error 
 (``PATH: error: ...``). Ranges are not checked (values from an environment may lie a float32
 rounding outside their feature's range). Blank lines are skipped.
 
+States for coverage: :func:`read_states` keeps only the ``state`` of every record, of a state
+log (``states.jsonl`` of ``train --out DIR --log-states N``, records ``"kind": "visited"``), an
+interaction log (informative or evaluative) or a silences file alike, with the same positioned
+errors, for ``rdr-advice coverage FILE --within LOG`` and the REPL's ``coverage LOG``.
+
 Knowledge silences: ``train --out DIR`` also writes ``silences.jsonl``, the states where the
 simulated trainer was there and asked and gave no advice because its knowledge needs none (the
 first such state per run and Q-table cell; see ``TrainingResult.silence_log``)::
@@ -41,11 +46,16 @@ from dataclasses import dataclass
 
 from .errors import RuleError
 from .schema import FeatureSchema
+from .wording import counted
 
-__all__ = ["AdviceLog", "read_interactions", "MAX_LINE_BYTES", "SILENCE_KIND"]
+__all__ = ["AdviceLog", "read_interactions", "StateLog", "read_states", "MAX_LINE_BYTES",
+           "SILENCE_KIND", "VISITED_KIND"]
 
 #: the ``kind`` of a knowledge silence's record
 SILENCE_KIND = "declined"
+
+#: the ``kind`` of a state log's record (``train --log-states N`` writes ``states.jsonl``)
+VISITED_KIND = "visited"
 
 #: the longest line of a log that is read (a record is a few hundred bytes)
 MAX_LINE_BYTES = 1 << 20
@@ -117,6 +127,68 @@ def read_interactions(path: str | os.PathLike, schema: FeatureSchema, *,
                         path=name)
     return AdviceLog(name, tuple(rows), tuple(actions), tuple(lines), tuple(quiet),
                      tuple(quiet_lines))
+
+
+@dataclass(frozen=True)
+class StateLog:
+    """The states of a log (``states.jsonl``, ``interactions.jsonl`` or ``silences.jsonl`` of
+    ``train --out``): ``rows`` (cases, in file order) and ``lines`` (the 1-based line of
+    each), from ``path``; ``visited``, ``asked`` and ``declined`` count the records of each
+    kind (a state log's visited states, interactions, knowledge silences)."""
+
+    path: str
+    rows: tuple[dict, ...]
+    lines: tuple[int, ...]
+    visited: int = 0
+    asked: int = 0
+    declined: int = 0
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def describe(self) -> str:
+        """What the states are: ``412 visited states`` (a state log), ``37 states the user was
+        asked about`` (an interaction log), or the counts of a mixed log."""
+        parts = []
+        if self.visited:
+            parts.append(counted(self.visited, "visited state"))
+        if self.asked:
+            parts.append(f"{counted(self.asked, 'state')} the user was asked about")
+        if self.declined:
+            parts.append(f"{counted(self.declined, 'state')} where the user declined to advise")
+        return ", ".join(parts)
+
+
+def read_states(path: str | os.PathLike, schema: FeatureSchema, *,
+                runs: Iterable[int] | None = None) -> StateLog:
+    """The states of every record of the log at ``path``, over ``schema``: a state log's
+    (``"kind": "visited"``), an interaction's (its advice is not read, so evaluative logs
+    serve too) and a knowledge silence's. ``runs`` keeps only those runs' records.
+
+    Errors are :class:`RuleError` at their place, as for :func:`read_interactions` (a line that
+    is not a JSON object, a record without ``state``, an unknown or missing feature, a value of
+    the wrong type); a log without any state is an error at the file. :class:`OSError` when the
+    file cannot be read.
+    """
+    name = os.fspath(path)
+    wanted = None if runs is None else {int(r) for r in runs}
+    rows, lines = [], []
+    kinds = {VISITED_KIND: 0, SILENCE_KIND: 0, None: 0}
+    for number, record, text in _records(name, wanted):
+        error = _error(text, name, number)
+        if "state" not in record:
+            raise error("the record has no 'state' (expected the records that train --out "
+                        "writes to states.jsonl or interactions.jsonl)", 1)
+        rows.append(_state(record["state"], text, schema, error))
+        lines.append(number)
+        kind = record.get("kind")
+        kinds[kind if kind in kinds else None] += 1
+    if not rows:
+        which = "" if wanted is None else f" of run(s) {', '.join(map(str, sorted(wanted)))}"
+        raise RuleError(f"no states{which} in the log: nothing to measure coverage over (train "
+                        "with --out DIR --log-states N writes DIR/states.jsonl)", path=name)
+    return StateLog(name, tuple(rows), tuple(lines), visited=kinds[VISITED_KIND],
+                    asked=kinds[None], declined=kinds[SILENCE_KIND])
 
 
 def _records(name: str, wanted: set | None):

@@ -74,6 +74,7 @@ from .conditions import Condition, format_value
 from .errors import ConfigError, RuleError
 from .rdr import KnowledgeBase
 from .schema import Feature, FeatureSchema
+from .wording import counted
 
 __all__ = ["InduceConfig", "RuleStats", "FidelityReport", "InducedRule", "Induction", "induce",
            "evaluate", "review_order"]
@@ -178,12 +179,13 @@ class FidelityReport:
     def format(self, *, label: str = "log") -> str:
         """The report as text: one line of totals, then one line per rule."""
         fc = "n/a" if math.isnan(self.fidelity_covered) else f"{100 * self.fidelity_covered:.1f}%"
-        lines = [f"{len(self.rules)} rule(s); fidelity to the {label}: {100 * self.fidelity:.1f}% "
-                 f"of {self.rows} row(s) ({fc} of the {100 * self.covered:.1f}% it covers); "
+        lines = [f"{counted(len(self.rules), 'rule')}; fidelity to the {label}: "
+                 f"{100 * self.fidelity:.1f}% of {counted(self.rows, 'row')} ({fc} of the "
+                 f"{100 * self.covered:.1f}% it covers); "
                  f"state space covered: {100 * self.space.total:.1f}%"]
         if self.silences:
             lines[0] += (f"; silent on {100 * self.silent:.1f}% of the "
-                         f"{self.silences} silence(s)")
+                         f"{counted(self.silences, 'silence')}")
         width = max([len("rule")] + [len(r.name) for r in self.rules])
         lines.append(f"  {'rule':<{width}}  {'support':>7}  {'share':>6}  {'accuracy':>8}  "
                      "condition -> action")

@@ -64,6 +64,7 @@ __all__ = [
     "states_where",
     "states_satisfying",
     "coverage",
+    "coverage_of",
     "verify",
     "uniform_columns",
     "Coverage",
@@ -305,7 +306,9 @@ class Coverage:
     ``root`` they sum to 1); ``root``: the share where no rule fires. ``method`` is
     ``"exact"`` or ``"sample"``; for sampling, ``samples`` states were drawn with ``seed`` and
     ``standard_errors`` holds the errors. ``within`` is the condition the shares are relative
-    to (``None``: the whole state space).
+    to (``None``: the whole state space). ``method="states"`` (:func:`coverage_of`): the
+    shares are those of ``samples`` given states (the states an agent visited), weighted
+    when weights were given; no standard errors.
     """
 
     method: str
@@ -365,6 +368,94 @@ def coverage(kb: KnowledgeBase, *, method: str = "exact", samples: int = 100_000
         except NotABox:
             pass
     return _sampled_coverage(kb, cond, samples, seed)
+
+
+def coverage_of(kb: KnowledgeBase, states, *, weights=None) -> Coverage:
+    """The coverage of ``kb`` over given states, such as those an agent visited: the share of
+    them where each rule concludes, that each action is advised, with some advice and with
+    none (a :class:`Coverage` with ``method="states"`` and ``samples`` the number of states).
+
+    ``states``: cases (mappings of feature values: a log's rows,
+    :attr:`~rdr_advice.visited.VisitedStates.states`), or columns (feature name -> 1-D array,
+    as for ``kb.classify_batch``). ``weights``: one non-negative weight per state (``None``:
+    each counts once). They are classified in one batch by the knowledge base's executor
+    (``kb.conclude_batch``, which ``kb.classify_batch`` maps to actions). Raises
+    :class:`ConfigError` for no states or bad weights, :class:`RuleError` for a state that
+    lacks a feature the rules read or holds a value of the wrong type.
+    """
+    kb = _kb_of(kb)
+    schema = kb.schema
+    columns, n = _state_columns(kb, states)
+    w = _state_weights(weights, n)
+    if kb.features_read:
+        concluding = np.asarray(kb.conclude_batch(columns), dtype=np.int64)
+    else:  # the rules read no feature: every state concludes alike
+        rule = kb.classify({}).rule
+        at = -1 if rule is None else [r.name for r in kb.rules].index(rule)
+        concluding = np.full(n, at, dtype=np.int64)
+    rules = kb.rules
+    # the action of each position (the last entry is the root's, for position -1)
+    action_of = np.array([schema.action_index(r.action) if r.action is not None else -1
+                          for r in rules]
+                         + [schema.action_index(kb.default) if kb.default is not None else -1],
+                         dtype=np.int64)
+    actions = action_of[concluding]
+    scale = float(n) if w is None else float(w.sum())
+    rule_counts = np.bincount(concluding + 1, weights=w, minlength=len(rules) + 1) / scale
+    action_counts = np.bincount(actions + 1, weights=w, minlength=len(schema.actions) + 1) / scale
+    uncovered = _clip(float(action_counts[0]))
+    return Coverage("states", _clip(1.0 - uncovered), uncovered,
+                    MappingProxyType({a: float(action_counts[i + 1])
+                                      for i, a in enumerate(schema.actions)}),
+                    MappingProxyType({r.name: float(rule_counts[i + 1])
+                                      for i, r in enumerate(rules)}),
+                    float(rule_counts[0]), samples=n)
+
+
+def _state_columns(kb: KnowledgeBase, states) -> tuple[dict, int]:
+    """``(columns of the features the rules read, row count)`` of ``coverage_of``'s states."""
+    names = kb.features_read
+    if isinstance(states, Mapping):
+        columns = {k: np.asarray(v) for k, v in states.items()}
+        sizes = {k: v.shape[0] if v.ndim == 1 else -1 for k, v in columns.items()}
+        if not sizes:
+            raise ConfigError("no states to measure coverage over (the columns are empty)")
+        if len(set(sizes.values())) != 1 or -1 in sizes.values():
+            raise ConfigError(f"state columns must be 1-D arrays of one length, got lengths "
+                              f"{sizes}")
+        n = next(iter(sizes.values()))
+    else:
+        if isinstance(states, (str, bytes)):
+            raise ConfigError(f"states are cases (mappings of feature values) or columns, got "
+                              f"{type(states).__name__}")
+        cases = list(states)
+        n = len(cases)
+        columns = {}
+        for i, case in enumerate(cases):
+            if not isinstance(case, Mapping):
+                raise ConfigError(f"state {i} is not a mapping of feature values, got "
+                                  f"{type(case).__name__}")
+        for name in names:
+            try:
+                columns[name] = np.array([case[name] for case in cases])
+            except KeyError:
+                i = next(i for i, case in enumerate(cases) if name not in case)
+                raise RuleError(f"state {i} lacks feature {name!r}, which rule conditions "
+                                "read") from None
+    if n == 0:
+        raise ConfigError("no states to measure coverage over")
+    return columns, n
+
+
+def _state_weights(weights, n: int):
+    if weights is None:
+        return None
+    w = np.asarray(weights, dtype=np.float64)
+    if w.shape != (n,):
+        raise ConfigError(f"weights must hold one number per state ({n}), got shape {w.shape}")
+    if not np.isfinite(w).all() or (w < 0).any() or w.sum() <= 0:
+        raise ConfigError("weights must be finite, non-negative and not all zero")
+    return w
 
 
 def _exact_coverage(kb: KnowledgeBase, within: Condition | None) -> Coverage:

@@ -33,7 +33,7 @@ def test_induce_writes_a_file_that_passes_check_and_prints_the_report(trained, c
     log = trained / "out" / "interactions.jsonl"
     assert main(["induce", str(log), "--env", MC, "--out", str(out), "--max-rules", "3"]) == 0
     printed = capsys.readouterr().out
-    assert printed.startswith(f"wrote {out}: 2 rule(s)")
+    assert printed.startswith(f"wrote {out}: 2 rules")
     assert "fidelity to the log: 100.0%" in printed and "state space covered: 100.0%" in printed
     kb = rdr_advice.load(out, env=MC)
     assert sorted(r.condition.text() for r in kb.rules) == ["velocity <= 0.0", "velocity > 0.0"]
@@ -77,7 +77,7 @@ def test_train_saves_the_q_tables_and_distil_explains_the_greedy_policy(trained,
     assert main(["distil", "--agent", str(agent), "--out", str(out), "--episodes", "1",
                  "--weight", "visits"]) == 0
     text = capsys.readouterr().out
-    assert "greedy episode(s) of state-full (run 0)" in text
+    assert "1 greedy episode of state-full (run 0)" in text
     assert "fidelity per visit (unweighted)" in text
 
 

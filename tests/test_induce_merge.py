@@ -160,7 +160,7 @@ def test_induce_merges_by_default_and_keeps_the_boxes_with_no_merge(tmp_path, ca
     capsys.readouterr()
     assert main(["induce", str(log), "--env", CAR, "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert printed.startswith(f"wrote {out}: 2 rule(s) merged from 4 box(es) of a tree of ")
+    assert printed.startswith(f"wrote {out}: 2 rules merged from 4 boxes of a tree of ")
     assert main(["check", str(out)]) == 0
     assert ": ok: knowledge base 'induced', 2 rules" in capsys.readouterr().out
     assert main(["induce", str(log), "--env", CAR, "--out", str(out), "--merge", "--json"]) == 0
@@ -168,6 +168,6 @@ def test_induce_merges_by_default_and_keeps_the_boxes_with_no_merge(tmp_path, ca
     assert (len(report["rules"]), report["boxes"], report["merge"]) == (2, 4, True)
     apart = tmp_path / "boxes.rdr"
     assert main(["induce", str(log), "--env", CAR, "--out", str(apart), "--no-merge"]) == 0
-    assert capsys.readouterr().out.startswith(f"wrote {apart}: 4 rule(s) from a tree of ")
+    assert capsys.readouterr().out.startswith(f"wrote {apart}: 4 rules from a tree of ")
     assert len(rdr_advice.load(apart).rules) == 4
     assert main(["check", str(apart)]) == 0

@@ -23,6 +23,7 @@ import json
 import numpy as np
 
 from ..errors import ConfigError
+from ..wording import counted
 
 __all__ = ["add_parser", "run"]
 
@@ -78,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_report(induction, args.out, label="greedy policy", as_json=True, extra=extra)
         return 0
-    print(f"{saved.env}: {args.episodes} greedy episode(s) of {saved.agent} (run "
+    print(f"{saved.env}: {counted(args.episodes, 'greedy episode')} of {saved.agent} (run "
           f"{saved.runs[saved.row(args.run)]}): {len(played.rows)} visited states, "
           f"{played.steps.mean():.1f} steps and reward {played.rewards.mean():.1f} per episode")
     print_report(induction, args.out, label=f"greedy policy (weighted by {args.weight})",

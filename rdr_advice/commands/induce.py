@@ -31,6 +31,7 @@ import json
 import os
 
 from ..errors import ConfigError, RuleError
+from ..wording import counted
 
 __all__ = ["add_parser", "run", "add_induce_arguments", "induce_config", "load_schema",
            "print_report", "silences_path"]
@@ -129,14 +130,15 @@ def print_report(induction, out: str, *, label: str, as_json: bool, extra: dict 
         print(json.dumps(data, indent=2))
         return
     rules = len(induction.kb.rules)
-    joined = (f" merged from {induction.boxes} box(es) of" if induction.boxes != rules
+    joined = (f" merged from {counted(induction.boxes, 'box')} of" if induction.boxes != rules
               else " from")
-    print(f"wrote {out}: {rules} rule(s){joined} a tree of {induction.leaves} leaves")
+    print(f"wrote {out}: {counted(rules, 'rule')}{joined} a tree of "
+          f"{counted(induction.leaves, 'leaf', 'leaves')}")
     print(induction.report.format(label=label))
     if silent:
         print("silent where the trainer was (no rule: the default gives no advice):")
         for r in silent:
-            print(f"  {r.support:>7} row(s) {100 * r.share:5.1f}%, {100 * r.accuracy:5.1f}% "
+            print(f"  {counted(r.support, 'row'):>12} {100 * r.share:5.1f}%, {100 * r.accuracy:5.1f}% "
                   f"silences  {r.condition}")
 
 

@@ -4,7 +4,7 @@
                      --episodes N --seed S [--rules FILE] [--out DIR] [--runs R]
                      [--accuracy A] [--availability P] [--ppr SCHEDULE] [--psi PSI]
                      [--progress | --no-progress] [--no-interaction-log]
-                     [--save-agent DIR]
+                     [--save-agent DIR] [--log-states N]
 
 ``--agent`` is a kind (``uql``, ``non-persistent``, ``persistent``, ``no-ppr``, ``rule``,
 ``bpa``, ``broad``) or one of the paper's short names (``pi-r``, ``npe-o``, ``state-half``,
@@ -19,7 +19,11 @@ With ``--out DIR`` it writes ``episodes.csv`` (``run,episode,steps,reward,intera
 intended action, advice, source and the handed-over rule), ``silences.jsonl`` (the simulated
 trainer's knowledge silences: the states where it was asked and gave no advice, the first per
 run and Q-table cell, ``"advice": null, "kind": "declined"``; not interactions, and empty for
-the robot's DQN and for a person) and ``config.json`` (what was run).
+the robot's DQN and for a person) and ``config.json`` (what was run). With ``--log-states N``
+it also writes ``states.jsonl``, every ``N``-th state each run visited (``run``, ``episode``,
+``step``, ``state``, ``"kind": "visited"``; see :mod:`agents.state_log`) for ``rdr-advice
+coverage FILE --within DIR/states.jsonl``; keeping it draws no random numbers, so the results
+are those of the same training without it (tabular agents; not the robot's DQN).
 It prints a one-line summary. Bad option values are reported as errors (exit 2). Stopped by
 Ctrl-C it exits 130; with ``--out`` it first writes the episodes that finished (``config.json``
 then says ``"stopped": true`` and each run's ``"episodes_done"``).
@@ -86,6 +90,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="do not keep the interaction log (saves memory on long runs)")
     parser.add_argument("--save-agent", metavar="DIR",
                         help="save the trained agent (Q-tables or DQN checkpoints) for distil")
+    parser.add_argument("--log-states", type=int, metavar="N",
+                        help="with --out: write states.jsonl, every N-th state each run visits "
+                             "(for rdr-advice coverage --within; training is unchanged)")
     from .repl import add_interactive_arguments  # --interactive and its pause flags
 
     add_interactive_arguments(parser)
@@ -159,6 +166,12 @@ def run(args: argparse.Namespace) -> int:
         return run_interactive_training(args, spec=spec, ppr=ppr)
     if args.rules is not None and not os.path.isfile(args.rules):
         raise ConfigError(f"--rules: no such file {args.rules!r}")
+    if args.log_states is not None:
+        _positive("log-states", args.log_states)
+        if not args.out or args.env == ROBOT_ENV:
+            raise ConfigError("--log-states N writes DIR/states.jsonl: it needs --out DIR, and "
+                              "a tabular environment (" + ", ".join(TABULAR_ENVS) + ")")
+    recorder = None
 
     progress = args.progress if args.progress is not None else sys.stdout.isatty()
     try:
@@ -177,6 +190,10 @@ def run(args: argparse.Namespace) -> int:
                                         accuracy=accuracy, availability=availability,
                                         rules_path=args.rules,
                                         log_interactions=args.interaction_log)
+            if args.log_states is not None:  # every N-th visited state (draws nothing)
+                from agents.state_log import StateLogEnv
+
+                agent.env = recorder = StateLogEnv(agent.env, args.log_states)
             try:
                 result = agent.train(episodes, progress=progress)
             finally:
@@ -184,7 +201,8 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt as stop:
         partial = getattr(stop, "result", None)  # the episodes that finished before the stop
         if partial is not None and args.out:
-            _write(args, spec, partial, episodes, runs, accuracy, availability, stopped=True)
+            _write(args, spec, partial, episodes, runs, accuracy, availability, stopped=True,
+                   recorder=recorder)
             print(f"stopped: wrote the finished episodes to {args.out}", file=sys.stderr)
         raise
 
@@ -199,7 +217,8 @@ def run(args: argparse.Namespace) -> int:
           f"{counted(interactions, 'interaction')}"
           + (f"; wrote {args.out}" if args.out else ""))
     if args.out:
-        _write(args, spec, result, episodes, runs, accuracy, availability, stopped=False)
+        _write(args, spec, result, episodes, runs, accuracy, availability, stopped=False,
+               recorder=recorder)
     if args.save_agent:
         _save_agent(args, spec, result, episodes)
     return 0
@@ -235,9 +254,9 @@ def write_training_outputs(out, result, config: dict) -> None:
 
 
 def _write(args, spec, result, episodes: int, runs: int, accuracy, availability, *,
-           stopped: bool) -> None:
+           stopped: bool, recorder=None) -> None:
     """The outputs of a training into ``args.out`` (after a stop, the episodes that
-    finished)."""
+    finished); ``recorder``: the :class:`agents.state_log.StateLogEnv` of ``--log-states``."""
     config = {
         "env": args.env, "agent": args.agent,
         "spec": {"kind": spec.kind, "user": spec.user, "advice": spec.advice},
@@ -248,4 +267,10 @@ def _write(args, spec, result, episodes: int, runs: int, accuracy, availability,
     if stopped:
         config["stopped"] = True
         config["episodes_done"] = [int(n) for n in result.episodes_done]
+    if recorder is not None:
+        config["log_states"] = recorder.every
     write_training_outputs(args.out, result, config)
+    if recorder is not None:
+        from agents.state_log import write_state_log
+
+        write_state_log(os.path.join(args.out, "states.jsonl"), recorder, result.episodes_done)

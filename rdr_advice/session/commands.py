@@ -38,7 +38,7 @@ __all__ = [
     "Command",
     "Show", "Why", "Advise", "NewRule", "Exempt", "Suggest", "Cases", "Rules", "SetState",
     "Reset", "Undo", "Save", "Continue", "Quit", "Help", "Propose", "Accept", "Reject",
-    "Frame",
+    "Coverage",
     "ALL",
     "parse_command",
     "command_error",
@@ -66,7 +66,8 @@ COMMAND_HELP: dict[str, tuple[str, str]] = {
                                   "one at a time; without FILE, show the current one"),
     "accept": ("accept", "add the proposed rule, checked against the cornerstone cases"),
     "reject": ("reject [all]", "skip the proposed rule (all: end the review)"),
-    "frame": ("frame", "write the current state's frame to a PNG and print its path"),
+    "coverage": ("coverage [LOG]", "where the rules advise: over the states visited so far "
+                                   "(training), the whole state space (editing), or LOG's states"),
     "help": ("help [COMMAND]", "this list, or one command's usage"),
 }
 COMMAND_NAMES: tuple[str, ...] = tuple(COMMAND_HELP)
@@ -232,10 +233,14 @@ class Reject(Command):
 
 
 @dataclass(frozen=True)
-class Frame(Command):
-    """``frame``: the current state's frame as a PNG."""
+class Coverage(Command):
+    """``coverage [LOG]``: ``path`` is a training's log (``states.jsonl`` or
+    ``interactions.jsonl``) whose states to measure over (``None``: the states visited so far
+    when training, the whole state space when editing), at ``path_column``."""
 
-    name = "frame"
+    name = "coverage"
+    path: str | None = None
+    path_column: int = 0
 
 
 def command_error(message: str, column: int, line: str) -> RuleError:
@@ -341,17 +346,13 @@ class _Walker:
                     raise self.error(f"no command {str(parts[0])!r}", parts[0])
             return Help(column, topic)
         if kind == "propose_cmd":
-            if not parts:
-                return Propose(column)
-            token = parts[0]
-            path = unquote(str(token)) if token.type == "STRING" else str(token)
-            return Propose(column, path, token.column)
+            return Propose(column, *self.path(parts))
         if kind == "accept_cmd":
             return Accept(column)
         if kind == "reject_cmd":
             return Reject(column, bool(parts))
-        if kind == "frame_cmd":
-            return Frame(column)
+        if kind == "coverage_cmd":
+            return Coverage(column, *self.path(parts))
         raise self.error(f"no command {kind!r}", word)  # pragma: no cover - the grammar's
 
     # -- the parts of commands -----------------------------------------------------------
@@ -396,6 +397,14 @@ class _Walker:
         if tree.children[0].type == "CMD_ALL":
             return ALL
         return tuple(dict.fromkeys(self.rule_name(t) for t in tree.children))
+
+    def path(self, parts: list) -> tuple[str | None, int]:
+        """A command's optional file path (a STRING or a PATH) and its column (``None, 0``
+        without one)."""
+        if not parts:
+            return None, 0
+        token = parts[0]
+        return (unquote(str(token)) if token.type == "STRING" else str(token)), token.column
 
     def whole_number(self, tree: Tree, what: str, *, least: int) -> int:
         token = tree.children[0]

@@ -48,6 +48,8 @@ def _candidates(session, words: list[str]) -> list[str]:
         return ["all"] if first_argument else []
     if command == "propose":
         return sorted(p.name for p in Path.cwd().glob("*.rdr")) if first_argument else []
+    if command == "coverage":
+        return sorted(p.name for p in Path.cwd().glob("*.jsonl")) if first_argument else []
     if command == "exempt":
         return ["all"] + list(dict.fromkeys(session.conflicting_rules() + rule_names))
     if command == "state":

@@ -30,6 +30,7 @@ __all__ = [
     "help_text",
     "proposal_text",
     "review_done_text",
+    "coverage_text",
     "format_error",
 ]
 
@@ -89,8 +90,6 @@ def show_text(kb: KnowledgeBase, case: dict, pause, *, training: bool) -> str:
     lines.extend(difference_lines(kb, case))
     if pause is not None and pause.frame:
         lines.append(f"frame: {pause.frame}")
-    if pause is not None and pause.strip:
-        lines.append(f"collision: the last frames before it, left to right: {pause.strip}")
     return "\n".join(lines)
 
 
@@ -235,6 +234,20 @@ def review_done_text(review, *, restored: bool) -> str:
             lines.append(f"  {what}: {', '.join(names)}")
     lines.append("the state before the review is current again" if restored
                  else "no current state (as before the review)")
+    return "\n".join(lines)
+
+
+def coverage_text(kb: KnowledgeBase, result, over: str) -> str:
+    """``coverage``: where the rules advise ``over`` the states measured (the table of
+    :func:`rdr_advice.coverage_report.coverage_table`) and, for given states, the rules that
+    never fired for them."""
+    from ..coverage_report import coverage_table, unreached_line
+
+    lines = [f"coverage {over}: {counted(len(kb.rules), 'rule')}"]
+    lines += coverage_table(kb, result)
+    idle = unreached_line(kb, result) if result.method == "states" else None
+    if idle:
+        lines.append(idle)
     return "\n".join(lines)
 
 

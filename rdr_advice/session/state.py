@@ -58,10 +58,7 @@ class PauseInfo:
 
     ``reason`` says why training paused; ``intended`` is the action the agent is about to take
     and ``how`` how it chose it (``"exploration"``, ``"greedy policy"``, ``"stored advice: rule
-    r1"``, ``"stored advice: cluster 4"``); ``frame`` the path of a PNG of the rendered state;
-    ``feedback`` what happened since the last pause (:mod:`rdr_advice.session.feedback`; shown
-    with the pause, not by ``show``); ``strip`` the path of a PNG of the last frames before a
-    collision, side by side.
+    r1"``, ``"stored advice: cluster 4"``); ``frame`` the path of a PNG of the rendered state.
     """
 
     reason: str | None = None
@@ -70,8 +67,6 @@ class PauseInfo:
     intended: str | None = None
     how: str | None = None
     frame: str | None = None
-    feedback: str | None = None
-    strip: str | None = None
 
 
 @dataclass(frozen=True)
@@ -161,10 +156,10 @@ class Session:
         self._refused: _Refused | None = None
         self.review: Review | None = None
         """The review of proposed rules in progress (``propose FILE``), or None."""
-        self.frame_writer: Callable[[dict], str] | None = None
-        """Writes a PNG of a case's frame and returns its path, for ``frame`` (set by the front
-        end that knows the world: the live environment while training, the world's drawing of a
-        state from its features when editing); raises ``ConfigError`` saying why it cannot."""
+        self.visited = None
+        """While training, the states the agent visited so far (a
+        :class:`~rdr_advice.visited.VisitedStates`, kept by the human user) that ``coverage``
+        measures; None when editing."""
         self._line = ""
         self._command_column = 1
         self._warnings: list[str] = []
@@ -438,16 +433,30 @@ class Session:
     def _quit(self, command: cmd.Quit) -> Reply:
         return Reply(self.closing_summary(), outcome=Outcome(QUIT))
 
-    def _frame(self, command: cmd.Frame) -> Reply:
-        case = self._need_case()
-        if self.frame_writer is None:
-            raise self._error("no environment to draw the state in (start with --env ID, or "
-                              "train --interactive)")
-        try:
-            path = self.frame_writer(case)
-        except ConfigError as err:
-            raise self._error(str(err)) from None
-        return Reply(f"frame: {path}")
+    def _coverage(self, command: cmd.Coverage) -> Reply:
+        from ..testing import coverage, coverage_of
+
+        if command.path is not None:
+            from ..advice_log import read_states
+
+            try:
+                log = read_states(command.path, self.kb.schema)
+            except OSError as err:
+                return Reply(f"{command.path}: error: {err.strerror or err}", error=True)
+            except RuleError as err:
+                return Reply("\n".join([str(err)] + ([err.caret()] if err.caret() else [])),
+                             error=True)
+            return Reply(render.coverage_text(self.kb, coverage_of(self.kb, log.rows),
+                                              f"over {log.describe()} in {command.path}"))
+        if self.training:
+            visited = self.visited
+            if visited is None or not len(visited):
+                raise self._error("no visited states yet: the agent has not taken a step; "
+                                  "`coverage LOG` measures a log's states")
+            return Reply(render.coverage_text(self.kb, coverage_of(self.kb, visited.states),
+                                              f"over {visited.describe()}"))
+        return Reply(render.coverage_text(self.kb, coverage(self.kb),
+                                          "of the whole state space (exact)"))
 
     # -- reviewing proposed rules (see rdr_advice.session.review) --------------------------
     def _propose(self, command: cmd.Propose) -> Reply:
@@ -703,7 +712,7 @@ HANDLERS: dict[type, str] = {
     cmd.Rules: "_rules", cmd.SetState: "_state", cmd.Reset: "_reset", cmd.Undo: "_undo",
     cmd.Save: "_save", cmd.Continue: "_continue", cmd.Quit: "_quit",
     cmd.Propose: "_propose", cmd.Accept: "_accept_proposal", cmd.Reject: "_reject",
-    cmd.Frame: "_frame",
+    cmd.Coverage: "_coverage",
 }
 
 
