@@ -59,6 +59,13 @@ class BatchEnv:
         the last step); returns the raw states with those rows replaced."""
         raise NotImplementedError
 
+    def frame(self, run: int = 0):
+        """An ``(h, w, 3)`` ``uint8`` frame of run ``run``'s current state, or ``None`` when
+        this batch draws none (an environment made without ``render_mode="rgb_array"``, or
+        between the step that ended an episode and :meth:`restart` when the environment has
+        already moved on to the next episode). Draws nothing random."""
+        return None
+
     def close(self) -> None:
         """Release the environments."""
 
@@ -106,6 +113,13 @@ class FastMountainCar(BatchEnv):
         self.raw[mask] = self.env.states[mask]
         return self.raw
 
+    def frame(self, run: int = 0):
+        """The valley with run ``run``'s car (also the final state of an episode that just
+        ended, until :meth:`restart`)."""
+        from envs.mountain_car import render_frame
+
+        return render_frame(float(self.raw[run, 0]))
+
     def close(self):
         self.env.close()
 
@@ -114,7 +128,8 @@ class GymBatchEnv(BatchEnv):
     """Any registered environment as a ``SyncVectorEnv`` (see the module docstring)."""
 
     def __init__(self, env_id: str, runs: Sequence[int], seed: int, *,
-                 max_episode_steps: int | None = None, purpose: str = "env") -> None:
+                 max_episode_steps: int | None = None, purpose: str = "env",
+                 render_mode: str | None = None) -> None:
         import gymnasium
         from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
@@ -122,6 +137,9 @@ class GymBatchEnv(BatchEnv):
             import envs  # noqa: F401
 
         kwargs = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
+        if render_mode is not None:
+            kwargs["render_mode"] = render_mode
+        self.render_mode = render_mode
         self.runs = tuple(runs)
         self.n_envs = len(self.runs)
 
@@ -172,17 +190,25 @@ class GymBatchEnv(BatchEnv):
         self._pending = None
         return self.raw
 
+    def frame(self, run: int = 0):
+        """Run ``run``'s environment rendered (``render_mode="rgb_array"`` only); ``None``
+        between an episode's end and :meth:`restart` (the vector env has reset it already)."""
+        if self.render_mode != "rgb_array" or self._pending is not None:
+            return None
+        return self.env.envs[run].render()
+
     def close(self):
         self.env.close()
 
 
 def make_batch_env(env_id: str, runs: Sequence[int] | int, seed: int, *,
                    max_episode_steps: int | None = None, fast: bool = True,
-                   purpose: str = "env") -> BatchEnv:
+                   purpose: str = "env", render_mode: str | None = None) -> BatchEnv:
     """A :class:`BatchEnv` for ``env_id`` with one environment per run id in ``runs`` (an int
     ``R`` means runs ``0 .. R-1``); the fast mountain car where available unless ``fast=False``.
     ``purpose`` picks the runs' seed streams (``"env"`` for agents, ``"trainer"`` for the
-    trainer's demonstrations)."""
+    trainer's demonstrations). ``render_mode="rgb_array"`` makes :meth:`BatchEnv.frame` draw
+    (the fast mountain car always does); it changes nothing else."""
     if isinstance(runs, (int, np.integer)) and not isinstance(runs, bool):
         if runs < 1:
             raise ConfigError(f"runs must be positive, got {runs}")
@@ -194,4 +220,5 @@ def make_batch_env(env_id: str, runs: Sequence[int] | int, seed: int, *,
         if hasattr(MountainCarVectorEnv, "advance"):
             return FastMountainCar(runs, seed, max_episode_steps=max_episode_steps,
                                    purpose=purpose)
-    return GymBatchEnv(env_id, runs, seed, max_episode_steps=max_episode_steps, purpose=purpose)
+    return GymBatchEnv(env_id, runs, seed, max_episode_steps=max_episode_steps, purpose=purpose,
+                       render_mode=render_mode)

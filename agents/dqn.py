@@ -98,8 +98,8 @@ from rdr_advice.agent_names import PRESET_NAMES, AgentSpec, resolve_agent, short
 from rdr_advice.checks import is_int, is_number, positive_int
 from rdr_advice.errors import ConfigError, PathError, did_you_mean
 from rdr_advice.ppr import PPR, PPRConfig
-from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE, Query, StateUser,
-                              User, UserProfile, preset)
+from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE, EpisodeEnd, Query,
+                              StateUser, User, UserProfile, preset)
 
 from .factory import ClusterConfig
 from .networks import ACTIVATIONS, IMAGE_SHAPE, NETWORKS, build_q_network, frames_to_tensor
@@ -653,6 +653,9 @@ class DQNAgent:
                 reuse_out[0, episode] = ep_reuse
                 if ep_covered:
                     prob_out[0, episode] = ep_prob / ep_covered
+                if user is not None:  # before env.reset: the environment shows the final state
+                    user.episodes_ended(EpisodeEnd(one_run, np.array([self.episodes]),
+                                                   np.array([ep_world]), np.array([ep_return])))
                 self.episodes += 1
                 episodes_done = episode + 1
                 ppr.end_episode(one_run)

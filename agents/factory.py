@@ -166,9 +166,11 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
                         runs: Sequence[int] | int = 1, config: QLearningConfig | None = None,
                         ppr: PPRConfig | None = None, clusters: ClusterConfig | None = None,
                         accuracy: float | None = None, availability: float | None = None,
-                        rules_path=None, log_interactions: bool = False) -> TabularAgent:
+                        rules_path=None, log_interactions: bool = False,
+                        render_mode: str | None = None) -> TabularAgent:
     """A :class:`TabularAgent` for ``spec`` on ``env_id`` with the paper's parameters (unless
-    ``config``/``ppr``/``clusters`` say otherwise); ``runs`` is R or the list of run ids."""
+    ``config``/``ppr``/``clusters`` say otherwise); ``runs`` is R or the list of run ids.
+    ``render_mode="rgb_array"``: the agent's ``env.frame(run)`` draws the current state."""
     if not isinstance(spec, AgentSpec):
         raise ConfigError(f"spec must be an AgentSpec, got {type(spec).__name__}")
     if isinstance(runs, (int, np.integer)) and not isinstance(runs, bool):
@@ -181,7 +183,8 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
         valid = ", ".join(levels_for_env(env_id)) or "none"
         raise ConfigError(f"knowledge level {spec.knowledge!r} is not defined for {env_id} "
                           f"(levels: {valid})")
-    env = make_batch_env(env_id, runs, seed, max_episode_steps=config.max_episode_steps)
+    env = make_batch_env(env_id, runs, seed, max_episode_steps=config.max_episode_steps,
+                         render_mode=render_mode)
     try:
         schema = env.schema
         advice = spec.advice or "informative"

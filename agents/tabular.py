@@ -54,7 +54,7 @@ from rdr_advice.errors import ConfigError
 from rdr_advice.ppr import PPR, PPRConfig
 from rdr_advice.store import atomic_write_text
 from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
-                              Query, User)
+                              EpisodeEnd, Query, User)
 from rdr_advice.wording import counted
 
 from .batch_env import BatchEnv
@@ -615,6 +615,11 @@ class TabularAgent:
                     rr = rows if all_active else rows[done_eps[rows] < episodes]
                     ended_rows.append(rr)
                     ended_at.append(g)
+                    if assisted:  # told before env.restart
+                        lengths = g - ep_start[rr]
+                        user.episodes_ended(EpisodeEnd(
+                            rr, done_eps[rr], lengths, ep_return[rr] if constant_reward is None
+                            else lengths * constant_reward))
                     ended_inter.append(ep_inter[rr])
                     ended_reuse.append(ep_reuse[rr])
                     if persistent:

@@ -35,7 +35,8 @@ from rdr_advice.errors import ConfigError, did_you_mean
 
 from ._common import InvalidActionError, ResetNeededError
 
-__all__ = ["ENV_IDS", "ALL_ENV_IDS", "ARENA_ID", "register_envs", "schema_of", "InvalidActionError", "ResetNeededError"]
+__all__ = ["ENV_IDS", "ALL_ENV_IDS", "ARENA_ID", "register_envs", "schema_of", "InvalidActionError", "ResetNeededError",
+           "frame_of_features"]
 
 _SPECS = {
     "rdr_advice/MountainCar-v0": dict(
@@ -74,6 +75,25 @@ def register_envs() -> None:
     for env_id, spec in _SPECS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, **spec)
+
+
+def frame_of_features(env_id: str, features):
+    """The ``(h, w, 3)`` frame of the state of ``env_id`` with these features, drawn by the
+    world's module where the features say all that a frame shows (mountain car:
+    ``frame_of_features``); a :class:`ConfigError` saying why not for a world whose features do
+    not (the module's ``NO_FRAME_OF_FEATURES``) and for an id this package does not register.
+    """
+    if env_id not in _SPECS:
+        raise ConfigError(f"{env_id}: no drawing of a state from its features is known for this "
+                          "environment; its frames come from the environment while training")
+    module = importlib.import_module(_SPECS[env_id]["entry_point"].partition(":")[0])
+    draw = getattr(module, "frame_of_features", None)
+    if draw is None:
+        why = getattr(module, "NO_FRAME_OF_FEATURES", "its features do not say all of its state")
+        raise ConfigError(f"{env_id} cannot be set to a state from its features: {why}; its "
+                          "frames come from the environment while training (train "
+                          "--interactive, then `frame` at a pause)")
+    return draw(features)
 
 
 def schema_of(env_id: str):

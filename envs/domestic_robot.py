@@ -173,6 +173,9 @@ SENSOR_RANGE = 2.0
 IMAGE_SIZE = 64
 TURN_REWARD, FORWARD_REWARD, COLLISION_REWARD, TARGET_REWARD = -0.1, 0.0, -100.0, 1000.0
 _TAU = 2.0 * math.pi
+#: why no frame can be drawn from a state's features alone (see envs.frame_of_features)
+NO_FRAME_OF_FEATURES = ("its features (two distances and touch) do not say where the robot is "
+                        "or which way it heads")
 
 ACTIONS = ("forward", "turn_left", "turn_right")
 FORWARD, TURN_LEFT, TURN_RIGHT = range(3)

@@ -114,7 +114,8 @@ from rdr_advice.schema import Feature, FeatureSchema
 from . import _render
 from ._common import InvalidActionError, check_action, check_render_mode, reset_needed
 
-__all__ = ["MountainCarEnv", "MountainCarVectorEnv", "SCHEMA", "render_frame"]
+__all__ = ["MountainCarEnv", "MountainCarVectorEnv", "SCHEMA", "render_frame",
+           "frame_of_features"]
 
 #: ``np.count_nonzero(a)`` for a whole array without numpy's Python dispatch wrapper (the vector
 #: env tests "did any car hit the wall / reach the goal" on every step)
@@ -211,6 +212,14 @@ def render_frame(position: float) -> np.ndarray:
         c, r = place(u, clearance)
         _render.fill_circle(frame, c, r, 8.0, (128, 128, 128))
     return frame
+
+
+def frame_of_features(features) -> np.ndarray:
+    """The frame of the state with these features (the car's state is its features; the
+    frame shows the position): :func:`render_frame` of ``features["position"]``."""
+    if "position" not in features:
+        raise ConfigError(f"a mountain car state needs a position, got {sorted(features)}")
+    return render_frame(float(features["position"]))
 
 
 # -- one car ----------------------------------------------------------------------------------

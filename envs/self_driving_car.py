@@ -128,6 +128,9 @@ SENSOR_RADIUS = 0.25
 COLLISION_REWARD = -100.0
 FIXED_START = (4.0, 52.0, 0.0, 1.0)
 _TAU = 2.0 * math.pi
+#: why no frame can be drawn from a state's features alone (see envs.frame_of_features)
+NO_FRAME_OF_FEATURES = ("its features (eight sensors and the speed) do not say where the car "
+                        "is or which way it heads")
 
 ACTIONS = ("accelerate", "decelerate", "turn_left", "turn_right", "do_nothing")
 ACCELERATE, DECELERATE, TURN_LEFT, TURN_RIGHT, DO_NOTHING = range(5)

@@ -51,6 +51,8 @@ def add_parser(sub) -> None:
                         help="a feature value of the current state (repeat for each feature)")
     parser.add_argument("--seed", type=int, default=None,
                         help="seed of the environment's reset state used as the current state")
+    parser.add_argument("--frames", metavar="DIR",
+                        help="folder for the PNGs the frame command writes (default FILE.frames)")
     add_session_arguments(parser)
     parser.set_defaults(handler=run)
 
@@ -76,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
     env_id = args.env or session.kb.env
     reset_case = _reset_source(env_id) if env_id else None
     session.reset_case = reset_case
+    if env_id:  # `frame`: the world's drawing of a state from its features, where it has one
+        session.frame_writer = _frame_writer(env_id, args.frames or str(args.rules) + ".frames")
     if args.state:
         session.set_case(parse_state(args.state, session.kb.schema), PauseInfo(reason="given with --state"))
     elif reset_case is not None:
@@ -151,9 +155,9 @@ def add_interactive_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--no-pause-at-start", action="store_true",
                        help="do not pause before the first step")
     group.add_argument("--frames", metavar="DIR",
-                       help="folder for the PNG frames shown at pauses (default FILE.frames; "
-                       "frames are drawn for the image environment, and for mountain car when "
-                       "this is given)")
+                       help="draw a PNG frame of the state at every pause, and with "
+                       "--pause-on-collision a strip of the last frames before a collision, into "
+                       "DIR (default FILE.frames; the image environment draws them always)")
     add_session_arguments(group)
 
 
@@ -195,7 +199,11 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
 
     Rules reach agents that keep them (``rule``, ``broad``); the other assisted agents (and the
     domestic robot's DQN, ``non-persistent`` or ``bpa``) take one-off advice (``advise
-    ACTION``) only. On the robot each pause saves the rendered frame as a PNG. ``quit`` at the
+    ACTION``) only. On the robot each pause saves the rendered frame as a PNG, and with
+    ``--frames DIR`` every world's pauses do (the tabular envs are made with
+    ``render_mode="rgb_array"``, which draws only when asked); ``frame`` draws one at any pause.
+    Each pause sums up the episodes since the last one (the agents report their ends to the
+    user). ``quit`` at the
     prompt stops training (exit 0; the rule file holds every accepted change, and with
     ``--out`` the episodes that finished are written as after a whole run).
     """
@@ -235,6 +243,7 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
         built = build_robot_agent(spec, seed=args.seed, config=config, env=env)
         human = HumanUser(session, model=built.advice_model, pauses=pauses, history=history,
                           frame=lambda query: env.render(), frames_dir=args.frames,
+                          case_frame=_case_frame(env_id),
                           collision=collision)
         agent = DQNAgent(env, seed=args.seed, config=config.dqn,
                          advice_model=built.advice_model, user=human, ppr=config.ppr,
@@ -243,14 +252,16 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
         from agents.factory import build_tabular_agent
         from agents.tabular import TabularAgent
 
-        built = build_tabular_agent(env_id, spec, seed=args.seed, runs=1, ppr=ppr)
+        built = build_tabular_agent(env_id, spec, seed=args.seed, runs=1, ppr=ppr,
+                                    render_mode="rgb_array")  # frames: drawn only when asked
         env = built.env
         if collision is None and env_id == "rdr_advice/SelfDrivingCar-v0":
             limit = built.config.max_episode_steps or _episode_limit(env_id)
             collision = EarlyEpisodeEnd(limit)  # the car's episodes end on a collision
         human = HumanUser(session, model=built.advice_model, pauses=pauses, history=history,
-                          frame=_frame_source(env_id, args.frames is not None),
-                          frames_dir=args.frames, collision=collision)
+                          frame=lambda query: env.frame(0), frames_dir=args.frames,
+                          pause_frames=args.frames is not None, case_frame=_case_frame(env_id),
+                          q_values=lambda query: _q_values(agent, query), collision=collision)
         agent = TabularAgent(env, seed=args.seed, config=built.config, runs=built.runs,
                              advice_model=built.advice_model, user=human, ppr=built.ppr.config,
                              advice_type="informative", log_interactions=True)
@@ -325,10 +336,37 @@ def _episode_limit(env_id: str) -> int:
     return int(spec.max_episode_steps or 10**9)
 
 
-def _frame_source(env_id: str, wanted: bool):
-    """A function ``query -> frame`` for the pauses, or ``None``."""
-    if env_id == "rdr_advice/MountainCar-v0" and wanted:
-        from envs.mountain_car import render_frame
+def _case_frame(env_id: str):
+    """A function ``case -> frame``: the world's drawing of a state from its features
+    (:func:`envs.frame_of_features`; a ``ConfigError`` says why a world has none)."""
+    def draw(case):
+        import envs
 
-        return lambda query: render_frame(float(query.states.case(0)["position"]))
-    return None
+        return envs.frame_of_features(env_id, case)
+
+    return draw
+
+
+def _frame_writer(env_id: str, folder: str):
+    """``frame`` when editing: a function ``case -> path`` that writes the state's frame (drawn
+    from its features) into ``folder`` as ``state-HASH.png``."""
+    from pathlib import Path
+
+    from ..users.human import case_frame_name, write_png
+
+    draw = _case_frame(env_id)
+
+    def write(case) -> str:
+        image = draw(case)
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        path = Path(folder) / case_frame_name(case)
+        write_png(path, image)
+        return str(path)
+
+    return write
+
+
+def _q_values(agent, query):
+    """The tabular agent's Q-values of the query's state (its Q-table row), or ``None``."""
+    key = query.states.key
+    return None if key is None else agent.q[0, int(key[0])]

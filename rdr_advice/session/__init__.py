@@ -10,6 +10,7 @@ the same way.
 Modules
 =======
 ===========================  ==================================================================
+:mod:`.feedback`             what a pause says about the training since the last one
 :mod:`.state`                the :class:`Session`: its state, its changes (accept, undo, save,
                              the journal) and the handler of each command (``HANDLERS``)
 :mod:`.commands`             command lines parsed by the rule language's grammar (start symbol
@@ -51,6 +52,9 @@ Commands
                                       current case (see :mod:`.review`)
 ``accept``                            add the proposed rule (the ordinary cornerstone checks)
 ``reject [all]``                      skip the proposed rule (``all``: end the review)
+``frame``                             write the current state's frame to a PNG (the live
+                                      environment's at a pause; a state drawn from its
+                                      features where the world can) and print its path
 ``coverage [LOG]``                    the share of states where each rule concludes, each
                                       action is advised, and with no advice: over the states
                                       the agent visited so far (training; a bounded, strided

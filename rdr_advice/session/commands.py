@@ -38,6 +38,7 @@ __all__ = [
     "Command",
     "Show", "Why", "Advise", "NewRule", "Exempt", "Suggest", "Cases", "Rules", "SetState",
     "Reset", "Undo", "Save", "Continue", "Quit", "Help", "Propose", "Accept", "Reject",
+    "Frame",
     "Coverage",
     "ALL",
     "parse_command",
@@ -66,6 +67,7 @@ COMMAND_HELP: dict[str, tuple[str, str]] = {
                                   "one at a time; without FILE, show the current one"),
     "accept": ("accept", "add the proposed rule, checked against the cornerstone cases"),
     "reject": ("reject [all]", "skip the proposed rule (all: end the review)"),
+    "frame": ("frame", "write the current state's frame to a PNG and print its path"),
     "coverage": ("coverage [LOG]", "where the rules advise: over the states visited so far "
                                    "(training), the whole state space (editing), or LOG's states"),
     "help": ("help [COMMAND]", "this list, or one command's usage"),
@@ -243,6 +245,13 @@ class Coverage(Command):
     path_column: int = 0
 
 
+@dataclass(frozen=True)
+class Frame(Command):
+    """``frame``: the current state's frame as a PNG."""
+
+    name = "frame"
+
+
 def command_error(message: str, column: int, line: str) -> RuleError:
     """An error in the command ``line`` at the 1-based ``column`` (``0``: no place in it)."""
     return RuleError(message, path=COMMAND_PATH, line=1, column=max(column, 0),
@@ -351,6 +360,8 @@ class _Walker:
             return Accept(column)
         if kind == "reject_cmd":
             return Reject(column, bool(parts))
+        if kind == "frame_cmd":
+            return Frame(column)
         if kind == "coverage_cmd":
             return Coverage(column, *self.path(parts))
         raise self.error(f"no command {kind!r}", word)  # pragma: no cover - the grammar's

@@ -90,6 +90,8 @@ def show_text(kb: KnowledgeBase, case: dict, pause, *, training: bool) -> str:
     lines.extend(difference_lines(kb, case))
     if pause is not None and pause.frame:
         lines.append(f"frame: {pause.frame}")
+    if pause is not None and pause.strip:
+        lines.append(f"collision: the last frames before it, left to right: {pause.strip}")
     return "\n".join(lines)
 
 

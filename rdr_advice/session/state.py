@@ -58,7 +58,10 @@ class PauseInfo:
 
     ``reason`` says why training paused; ``intended`` is the action the agent is about to take
     and ``how`` how it chose it (``"exploration"``, ``"greedy policy"``, ``"stored advice: rule
-    r1"``, ``"stored advice: cluster 4"``); ``frame`` the path of a PNG of the rendered state.
+    r1"``, ``"stored advice: cluster 4"``); ``frame`` the path of a PNG of the rendered state;
+    ``feedback`` what happened since the last pause (:mod:`rdr_advice.session.feedback`; shown
+    with the pause, not by ``show``); ``strip`` the path of a PNG of the last frames before a
+    collision, side by side.
     """
 
     reason: str | None = None
@@ -67,6 +70,8 @@ class PauseInfo:
     intended: str | None = None
     how: str | None = None
     frame: str | None = None
+    feedback: str | None = None
+    strip: str | None = None
 
 
 @dataclass(frozen=True)
@@ -156,6 +161,10 @@ class Session:
         self._refused: _Refused | None = None
         self.review: Review | None = None
         """The review of proposed rules in progress (``propose FILE``), or None."""
+        self.frame_writer: Callable[[dict], str] | None = None
+        """Writes a PNG of a case's frame and returns its path, for ``frame`` (set by the front
+        end that knows the world: the live environment while training, the world's drawing of a
+        state from its features when editing); raises ``ConfigError`` saying why it cannot."""
         self.visited = None
         """While training, the states the agent visited so far (a
         :class:`~rdr_advice.visited.VisitedStates`, kept by the human user) that ``coverage``
@@ -432,6 +441,17 @@ class Session:
 
     def _quit(self, command: cmd.Quit) -> Reply:
         return Reply(self.closing_summary(), outcome=Outcome(QUIT))
+
+    def _frame(self, command: cmd.Frame) -> Reply:
+        case = self._need_case()
+        if self.frame_writer is None:
+            raise self._error("no environment to draw the state in (start with --env ID, or "
+                              "train --interactive)")
+        try:
+            path = self.frame_writer(case)
+        except ConfigError as err:
+            raise self._error(str(err)) from None
+        return Reply(f"frame: {path}")
 
     def _coverage(self, command: cmd.Coverage) -> Reply:
         from ..testing import coverage, coverage_of
@@ -712,6 +732,7 @@ HANDLERS: dict[type, str] = {
     cmd.Rules: "_rules", cmd.SetState: "_state", cmd.Reset: "_reset", cmd.Undo: "_undo",
     cmd.Save: "_save", cmd.Continue: "_continue", cmd.Quit: "_quit",
     cmd.Propose: "_propose", cmd.Accept: "_accept_proposal", cmd.Reject: "_reject",
+    cmd.Frame: "_frame",
     cmd.Coverage: "_coverage",
 }
 

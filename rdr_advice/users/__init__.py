@@ -13,7 +13,7 @@
 """
 
 from .base import (SOURCE_ADVICE, SOURCE_EXPLORE, SOURCE_NAMES, SOURCE_POLICY, SOURCE_REUSE,
-                   Query, Response, User)
+                   EpisodeEnd, Query, Response, User)
 from .console import ConsoleUser
 from .knowledge import KNOWLEDGE_LEVELS, knowledge_path, levels_for_env, load_knowledge
 from .oracles import (MountainCarDynamics, MountainCarOracle, SelfDrivingCarOracle,
@@ -26,6 +26,7 @@ __all__ = [
     "User",
     "Query",
     "Response",
+    "EpisodeEnd",
     "SOURCE_POLICY",
     "SOURCE_EXPLORE",
     "SOURCE_REUSE",

@@ -48,6 +48,7 @@ __all__ = [
     "SOURCE_NAMES",
     "Query",
     "Response",
+    "EpisodeEnd",
     "User",
 ]
 
@@ -124,6 +125,17 @@ class Response(NamedTuple):
         return bool(count_true(self.given))
 
 
+class EpisodeEnd(NamedTuple):
+    """Episodes that just ended, one row per run that ended one: ``runs`` (the rows of the
+    batch), the ``episodes`` that ended (0-based, per run), their ``steps`` (the environment's
+    steps) and ``rewards`` (the environment's return of the episode)."""
+
+    runs: np.ndarray
+    episodes: np.ndarray
+    steps: np.ndarray
+    rewards: np.ndarray
+
+
 class User(ABC):
     """Anyone who advises an agent (see the module docstring).
 
@@ -149,6 +161,12 @@ class User(ABC):
         the whole block at once; the default simply calls :meth:`advise`."""
         advise = self.advise
         return lambda query, t: advise(query, u[t])
+
+    def episodes_ended(self, ended: EpisodeEnd) -> None:
+        """The agent's note that episodes ended, before the next ones begin (an environment
+        that keeps its final state until then still shows it). The default does nothing; a
+        person's user sums the episodes up at its next pause. The agent draws nothing for
+        it and its training does not depend on it."""
 
     @property
     def evaluative(self) -> bool:

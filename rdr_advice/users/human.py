@@ -8,8 +8,18 @@ simulated user without any change to the agents. On most steps it says nothing (
 * the state's features, the agent's intended action and how it was chosen (greedy policy,
   exploration, or stored advice: the rule and its path, or the cluster),
 * what the rules advise and the difference list against the concluding rule's cornerstone,
-* for an environment with a frame source (the image environment), the path of a PNG of the
-  rendered state.
+* what happened since the last pause (the episodes that ended: steps, reward, interactions, the
+  share of steps that followed stored advice, the rules that fired; the episode in progress; the
+  trend of the run: :mod:`rdr_advice.session.feedback`), told by the agent's
+  :meth:`~rdr_advice.users.base.User.episodes_ended` and counted on every step,
+* for an environment with a frame source, the path of a PNG of the rendered state (the image
+  environment always; the others with ``pause_frames``), and after a collision a strip of the
+  last frames before it (a small ring of frames is kept only when collision pauses and frames
+  are both on). The ``frame`` command writes the current state's frame at any pause.
+
+A pause at an uncovered state counts as the episode's "first uncovered" pause only when the
+rules still leave the state uncovered after it: a rule written at the pause before the first
+step that covers that state leaves the episode's first-uncovered pause to come.
 
 Pauses (:class:`PauseConfig`): before the first step; by default at the first state of each
 episode that no rule covers; optionally every ``N`` steps, every ``N`` episodes, on a collision,
@@ -35,8 +45,11 @@ A person advises one run: the batch must have one row. Informative advice only.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import signal
 import struct
+from collections import deque
 import sys
 import zlib
 from collections.abc import Callable, Mapping
@@ -47,9 +60,12 @@ import numpy as np
 
 from ..advice.base import INFORMATIVE, HandedRule
 from ..errors import ConfigError
+from ..frames import as_rgb, strip
 from ..session import ADVISE, CONTINUE, QUIT, PauseInfo, Session
+from ..session.feedback import TrainingFeedback
 from ..visited import VisitedStates
-from .base import SOURCE_ADVICE, SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE, Query, Response, User
+from .base import (SOURCE_ADVICE, SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE, EpisodeEnd, Query,
+                   Response, User)
 
 __all__ = [
     "PauseConfig",
@@ -58,6 +74,7 @@ __all__ = [
     "FeatureCollision",
     "EarlyEpisodeEnd",
     "sync_rule_model",
+    "case_frame_name",
     "write_png",
 ]
 
@@ -116,6 +133,9 @@ class PauseConfig:
 class FeatureCollision:
     """A collision is a true value of a bool feature (the domestic robot's ``touch``)."""
 
+    ends_episode = False
+    """The collision is seen at the state it happened in."""
+
     def __init__(self, feature: str) -> None:
         self.feature = feature
 
@@ -136,6 +156,9 @@ class EarlyEpisodeEnd:
     """A collision is an episode that ended before its step limit, for environments whose
     episodes end only on a collision or at the limit (the self-driving car). It fires at the
     first state of the next episode."""
+
+    ends_episode = True
+    """The collision ended the episode before the state it is seen at."""
 
     def __init__(self, max_episode_steps: int) -> None:
         self.limit = int(max_episode_steps)
@@ -159,8 +182,15 @@ class HumanUser(User):
     single-state advice (``gives_rules`` false). ``None`` hands over only the rule concluding
     at the end of each pause. ``pauses``: a :class:`PauseConfig`. ``repl``: the
     :class:`~rdr_advice.repl.Repl` to run at pauses (default: one on the terminal, with
-    ``history``). ``frame``: returns an ``(h, w, 3)`` uint8 frame for a query (or ``None``),
-    saved as a PNG under ``frames_dir`` at each pause. ``collision``: a detector
+    ``history``). ``frame``: returns an ``(h, w, 3)`` uint8 frame of the environment's current
+    state (or ``None``), called with the step's query, and with ``None`` at an episode's end (the
+    final state, for collision strips); saved as a PNG under ``frames_dir`` (default
+    ``FILE.frames``) at each pause when ``pause_frames``, and by the ``frame`` command.
+    ``case_frame`` (optional) draws a state from its features (raising ``ConfigError`` with the
+    reason when the world cannot), for ``frame`` on a state that is not the paused one (a
+    proposal's cornerstone). ``q_values`` (optional) returns the agent's Q-values for a query's
+    state (say what the greedy policy saw). ``strip_length``: how many frames a collision strip
+    shows. ``collision``: a detector
     ``(case, episode, step) -> bool`` (default: :meth:`FeatureCollision.for_schema`).
     ``stream`` receives the notes printed while training (default ``sys.stdout``).
     ``visited`` (also the session's) keeps a bounded, strided sample of the states the agent
@@ -175,7 +205,10 @@ class HumanUser(User):
                  repl=None, history=None, frame: Callable[[Query], np.ndarray | None] | None = None,
                  frames_dir: str | Path | None = None,
                  collision: Callable[[Mapping, int, int], bool] | None = None,
-                 stream=None, handle_sigint: bool = True) -> None:
+                 stream=None, handle_sigint: bool = True, pause_frames: bool = True,
+                 case_frame: Callable[[Mapping], np.ndarray] | None = None,
+                 q_values: Callable[[Query], np.ndarray | None] | None = None,
+                 strip_length: int = 6) -> None:
         if not isinstance(session, Session):
             raise ConfigError(f"a HumanUser needs a Session, got {type(session).__name__}")
         self.session = session
@@ -201,6 +234,18 @@ class HumanUser(User):
         self.repl = repl
         self.frame = frame
         self.frames_dir = Path(frames_dir) if frames_dir is not None else None
+        self.pause_frames = bool(pause_frames)
+        self.case_frame = case_frame
+        self.q_values = q_values
+        self.strip_length = int(strip_length)
+        self.feedback = TrainingFeedback()  # what the next pause says of the episodes before it
+        # recent frames (episode, step, thumbnail) for collision strips: only when asked for
+        self._ring = (deque(maxlen=int(strip_length) + 1)  # + the state after a crash
+                      if frame is not None and self.pause_frames and self.pauses.on_collision
+                      else None)
+        self._paused_case: dict | None = None
+        self._paused_query: Query | None = None
+        session.frame_writer = self._write_frame
         self.collision = (collision if collision is not None
                           else FeatureCollision.for_schema(session.kb.schema))
         self.stream = stream
@@ -252,10 +297,18 @@ class HumanUser(User):
         elif (self.pauses.every_episodes and step == 0
               and episode % self.pauses.every_episodes == 0):
             reason = f"start of episode {episode}"
+        if self._ring is not None:
+            image = self.frame(query)
+            if image is not None:
+                self._ring.append((episode, step, np.array(image, copy=True)))
+        collided = False
         if self.pauses.on_collision and self.collision is not None:
             case = query.states.case(0)
-            if self.collision(case, episode, step) and reason is None:
+            collided = bool(self.collision(case, episode, step))
+            if collided and reason is None:
                 reason = REASON_COLLISION
+                if getattr(self.collision, "ends_episode", False):
+                    reason += f" (episode {episode - 1} ended before its step limit)"
         if reason is None and (self.pauses.every_uncovered or (
                 self.pauses.first_uncovered and self._paused_episode != episode)):
             case = case if case is not None else query.states.case(0)
@@ -267,9 +320,24 @@ class HumanUser(User):
         if self._countdown is not None:
             self._countdown -= 1
         if reason is None:
-            return Response.silent(1)
-        return self._pause(query, reason, episode, step,
-                           case if case is not None else query.states.case(0))
+            response = Response.silent(1)
+        else:
+            response = self._pause(query, reason, episode, step,
+                                   case if case is not None else query.states.case(0), collided)
+        self._count(query, episode, case, response)
+        return response
+
+    def episodes_ended(self, ended: EpisodeEnd) -> None:
+        """The agent's note of an episode's end: its steps and reward for the next pause's
+        summary, and (for collision strips) the final frame where the environment still shows
+        it."""
+        for k in range(len(ended.runs)):
+            self.feedback.end(int(ended.episodes[k]), int(ended.steps[k]),
+                              float(ended.rewards[k]))
+        if self._ring is not None and len(ended.runs):
+            image = self.frame(None)
+            if image is not None:
+                self._ring.append((int(ended.episodes[0]), None, np.array(image, copy=True)))
 
     def start(self) -> None:
         """Take over Ctrl-C now (it pauses training from here on; otherwise this happens at
@@ -291,27 +359,42 @@ class HumanUser(User):
             self._old_handler = None
 
     # -- pauses --------------------------------------------------------------------------
-    def _pause(self, query: Query, reason: str, episode: int, step: int, case: dict) -> Response:
+    def _pause(self, query: Query, reason: str, episode: int, step: int, case: dict,
+               collided: bool = False) -> Response:
         interrupted = self._interrupt
         self._interrupt = False
         self._requested = False
         self._countdown = None
         self.pauses_taken += 1
-        if not self._covered(case, query):  # the episode had its pause at an uncovered state
-            self._paused_episode = episode
+        uncovered = not self._covered(case, query)
+        if uncovered and reason == REASON_START:
+            reason += "; no rule covers this state"
         names = query.action_names
         intended = int(query.intended[0])
+        feedback = self.feedback.report()
         info = PauseInfo(reason=reason, episode=episode, step=step, intended=names[intended],
-                         how=self._how(query, case), frame=self._save_frame(query, episode, step))
+                         how=self._how(query, case),
+                         frame=self._save_frame(query, episode, step) if self.pause_frames
+                         else None,
+                         feedback=feedback,
+                         strip=self._save_strip(episode, step) if collided else None)
         session = self.session
-        session.set_case(case, info)
+        self._paused_query = query
+        self._paused_case = session.set_case(case, info)
         changes_before = session.accepted
         banner = session.execute("show").text
+        if feedback:
+            banner = feedback + "\n" + banner
         self._restore_sigint()
         try:
             outcome = self.repl.run(banner=banner, interrupted=interrupted)
         finally:
             self._install_sigint()
+            self._paused_case = self._paused_query = None
+        # the episode had its pause at an uncovered state, unless the pause covered it (a rule
+        # for the state before the first step): then its first uncovered state still pauses
+        if uncovered and not self._covered(case, query):
+            self._paused_episode = episode
         if outcome.kind == QUIT:
             self._stopped = True
             self.close()
@@ -353,7 +436,7 @@ class HumanUser(User):
         if source == SOURCE_EXPLORE:
             return "exploration, a random action (epsilon-greedy)"
         if source == SOURCE_POLICY:
-            return "greedy policy, its best Q-value"
+            return self._greedy_how(query)
         if source == SOURCE_ADVICE:
             return "advice"
         if source != SOURCE_REUSE:
@@ -381,6 +464,79 @@ class HumanUser(User):
             Path(str(self.session.path) + ".frames")
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"episode{episode:04d}-step{step:05d}.png"
+        write_png(path, np.asarray(image))
+        return str(path)
+
+    def _greedy_how(self, query: Query) -> str:
+        """How the greedy policy chose, from the agent's Q-values where they are known."""
+        q = self.q_values(query) if self.q_values is not None else None
+        if q is None:
+            return "greedy policy, its best Q-value"
+        q = np.asarray(q, dtype=np.float64).ravel()
+        names = query.action_names
+        if not q.any():
+            return ("untrained here: every Q-value is 0, so the action is a random tie-break")
+        intended = int(query.intended[0])
+        best = float(q.max())
+        others = ", ".join(f"{names[a]} {q[a]:.4g}" for a in range(len(q)) if a != intended)
+        tied = int((q == best).sum())
+        if tied > 1:
+            return (f"greedy policy: {tied} actions tie at the best Q-value {best:.4g}, one "
+                    f"picked at random ({others})")
+        return f"greedy policy, its best Q-value {best:.4g} ({others})"
+
+    def _count(self, query: Query, episode: int, case: dict | None, response: Response) -> None:
+        """This step for the next pause's summary: followed stored advice or not, the rule
+        that concludes for the state, an interaction."""
+        case = case if case is not None else query.states.case(0)
+        given = bool(response.given[0])
+        followed = (not given and query.source is not None
+                    and int(query.source[0]) == SOURCE_REUSE)
+        self.feedback.step(episode, followed=followed, rule=self.session.kb.classify(case).rule)
+        if given:
+            self.feedback.interaction()
+
+    def _frames_folder(self) -> Path:
+        folder = self.frames_dir if self.frames_dir is not None else \
+            Path(str(self.session.path) + ".frames")
+        folder.mkdir(parents=True, exist_ok=True)
+        return folder
+
+    def _save_strip(self, episode: int, step: int) -> str | None:
+        """A strip of the frames before the collision that paused at ``(episode, step)``
+        (those of the episode it ended, or of this one up to this state), or ``None``."""
+        if not self._ring:
+            return None
+        ended = getattr(self.collision, "ends_episode", False)
+        wanted = episode - 1 if ended else episode
+        tiles = [tile for e, _, tile in self._ring if e == wanted][-self.strip_length:]
+        if not tiles:
+            return None
+        path = self._frames_folder() / f"episode{episode:04d}-step{step:05d}-collision.png"
+        write_png(path, strip(tiles))
+        return str(path)
+
+    def _write_frame(self, case: dict) -> str:
+        """The ``frame`` command: the PNG of the current case -- the environment's frame when
+        it is the state training paused at, else the world's drawing of the state from its
+        features (``case_frame``); a ``ConfigError`` says why there is none."""
+        if self._paused_case is not None and case is self._paused_case:
+            pause = self.session.pause
+            if pause is not None and pause.frame:
+                return pause.frame
+            image = self.frame(self._paused_query) if self.frame is not None else None
+            if image is None:
+                raise ConfigError("this environment draws no frames (it renders no rgb_array)")
+            pause_at = (int(self._paused_query.episode[0]) if self._paused_query.episode
+                        is not None else 0, int(self._paused_query.step[0])
+                        if self._paused_query.step is not None else self.steps_seen)
+            path = self._frames_folder() / f"episode{pause_at[0]:04d}-step{pause_at[1]:05d}.png"
+        else:
+            if self.case_frame is None:
+                raise ConfigError("this state is not the one training paused at, and no drawing "
+                                  "of a state from its features is known here")
+            image = self.case_frame(case)
+            path = self._frames_folder() / case_frame_name(case)
         write_png(path, np.asarray(image))
         return str(path)
 
@@ -437,6 +593,14 @@ def _rule_model(model):
     return None
 
 
+def case_frame_name(case: Mapping) -> str:
+    """The file name of the frame drawn for a state from its features: ``state-HASH.png``,
+    the hash of the features' values (the same state, the same file)."""
+    text = json.dumps({k: (v.item() if hasattr(v, "item") else v) for k, v in case.items()},
+                      sort_keys=True, default=str)
+    return f"state-{hashlib.sha256(text.encode('utf-8')).hexdigest()[:10]}.png"
+
+
 def sync_rule_model(model, kb, run: int = 0) -> None:
     """Make run ``run`` of a rule model (a :class:`~rdr_advice.advice.RuleAdvice`, or the rules
     of a broad model) hold a copy of ``kb`` (see ``RuleAdvice.set_knowledge``)."""
@@ -445,14 +609,7 @@ def sync_rule_model(model, kb, run: int = 0) -> None:
 
 def write_png(path: str | Path, frame: np.ndarray) -> None:
     """Write an ``(h, w, 3)`` (or ``(h, w)`` grey) ``uint8`` frame as an 8-bit PNG."""
-    frame = np.asarray(frame)
-    if frame.ndim == 2:
-        frame = np.repeat(frame[:, :, None], 3, axis=2)
-    if frame.ndim != 3 or frame.shape[2] not in (3, 4):
-        raise ConfigError(f"a frame is an (h, w, 3) array, got shape {frame.shape}")
-    if frame.dtype != np.uint8:
-        frame = np.clip(frame, 0, 255).astype(np.uint8)
-    frame = np.ascontiguousarray(frame[:, :, :3])
+    frame = as_rgb(frame)
     height, width = frame.shape[:2]
     raw = b"".join(b"\x00" + frame[row].tobytes() for row in range(height))
 
