@@ -45,12 +45,12 @@ import os
 import sys
 
 from ..errors import ConfigError, did_you_mean
+from ..wording import counted
 
 __all__ = ["add_parser", "run"]
 
 TABULAR_ENVS = ("rdr_advice/MountainCar-v0", "rdr_advice/SelfDrivingCar-v0")
 ROBOT_ENV = "rdr_advice/DomesticRobot-v0"
-from ..wording import counted
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

@@ -76,6 +76,7 @@ __all__ = [
     "sync_rule_model",
     "case_frame_name",
     "write_png",
+    "png_bytes",
 ]
 
 #: pause reasons, as shown at the prompt
@@ -609,6 +610,12 @@ def sync_rule_model(model, kb, run: int = 0) -> None:
 
 def write_png(path: str | Path, frame: np.ndarray) -> None:
     """Write an ``(h, w, 3)`` (or ``(h, w)`` grey) ``uint8`` frame as an 8-bit PNG."""
+    Path(path).write_bytes(png_bytes(frame))
+
+
+def png_bytes(frame: np.ndarray) -> bytes:
+    """An ``(h, w, 3)`` (or ``(h, w)`` grey) ``uint8`` frame as the bytes of an 8-bit PNG (the
+    web view serves them without a file)."""
     frame = as_rgb(frame)
     height, width = frame.shape[:2]
     raw = b"".join(b"\x00" + frame[row].tobytes() for row in range(height))
@@ -620,4 +627,4 @@ def write_png(path: str | Path, frame: np.ndarray) -> None:
     png = (b"\x89PNG\r\n\x1a\n"
            + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
            + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
-    Path(path).write_bytes(png)
+    return png
