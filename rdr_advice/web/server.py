@@ -35,6 +35,7 @@ import asyncio
 import json
 import socket
 import threading
+import time
 from dataclasses import dataclass
 from importlib import resources
 
@@ -49,6 +50,8 @@ __all__ = ["WebConfig", "WebServer", "LOOPBACK"]
 
 LOOPBACK = "127.0.0.1"
 MAX_LINE = 10_000
+#: how long stopping the server waits for the replies of commands still being answered
+DRAIN_SECONDS = 3.0
 
 
 @dataclass(frozen=True)
@@ -101,6 +104,7 @@ class WebServer:
         self.port = int(self._sockets[0].getsockname()[1])
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
+        self._app: tornado.web.Application | None = None
         self._ready = threading.Event()
 
     @property
@@ -123,8 +127,10 @@ class WebServer:
         """Stop serving and close the socket."""
         loop, thread = self._loop, self._thread
         if loop is not None and thread is not None and thread.is_alive():
-            loop.call_soon_threadsafe(loop.stop)
-            thread.join(5)
+            # the reply to the command that ended the session (`quit` typed on the page) is
+            # still to be written: stopping the loop at once would drop it
+            asyncio.run_coroutine_threadsafe(self._drain_then_stop(), loop)
+            thread.join(DRAIN_SECONDS + 5)
         for sock in self._sockets:
             sock.close()
         self._thread = None
@@ -135,11 +141,20 @@ class WebServer:
     def __exit__(self, *exc) -> None:
         self.stop()
 
+    async def _drain_then_stop(self) -> None:
+        """Stop the loop once no command's reply is being written (at most
+        :data:`DRAIN_SECONDS`)."""
+        deadline = time.monotonic() + DRAIN_SECONDS
+        while self._app is not None and self._app.settings["commands_in_flight"][0] > 0 \
+                and time.monotonic() < deadline:
+            await asyncio.sleep(0.01)
+        asyncio.get_running_loop().stop()
+
     def _serve(self) -> None:
         loop = asyncio.new_event_loop()
         asyncio.set_event_loop(loop)
         self._loop = loop
-        app = make_app(self.exchange, self.config, self.port)
+        app = self._app = make_app(self.exchange, self.config, self.port)
         server = tornado.httpserver.HTTPServer(app)
         server.add_sockets(self._sockets)
         self._ready.set()
@@ -155,7 +170,9 @@ def make_app(exchange: Exchange, config: WebConfig, port: int) -> tornado.web.Ap
     allowed = None
     if config.host == LOOPBACK:
         allowed = {f"{LOOPBACK}:{port}", f"localhost:{port}"}
-    settings = {"exchange": exchange, "allowed_hosts": allowed}
+    # commands_in_flight: POST /command requests not yet answered (read and written on the
+    # server's loop only), so that stop() lets their replies out first
+    settings = {"exchange": exchange, "allowed_hosts": allowed, "commands_in_flight": [0]}
     return tornado.web.Application([
         (r"/", PageHandler), (r"/state\.json", StateHandler), (r"/frame\.png", FrameHandler),
         (r"/curve\.svg", CurveHandler), (r"/command", CommandHandler), (r"/pause", PauseHandler),
@@ -236,8 +253,14 @@ class CommandHandler(_Handler):
             raise tornado.web.HTTPError(413, reason=f"a command line has at most {MAX_LINE} "
                                                     "characters")
         loop = asyncio.get_running_loop()
-        entry = await loop.run_in_executor(None, self.exchange.post, line)
-        self.write_json(entry)
+        in_flight = self.settings["commands_in_flight"]
+        in_flight[0] += 1
+        try:
+            entry = await loop.run_in_executor(None, self.exchange.post, line)
+            self.write_json(entry)
+            await self.flush()
+        finally:
+            in_flight[0] -= 1
 
 
 class PauseHandler(_Handler):
