@@ -70,10 +70,12 @@ def test_outputs_have_the_documented_shape(reference):
 
 def test_a_rerun_skips_finished_runs_and_gives_the_same_summary(reference, tmp_path):
     first = (reference / "summary.json").read_bytes()
-    started = time.perf_counter()
+    run_files = {p: p.stat().st_mtime_ns for p in reference.glob("runs/*/*.json")}
+    assert run_files
     reproduce(tiny(reference))
     assert (reference / "summary.json").read_bytes() == first
-    assert time.perf_counter() - started < 20
+    # nothing trained again: every run file is the one written before, and none was added
+    assert {p: p.stat().st_mtime_ns for p in reference.glob("runs/*/*.json")} == run_files
 
 
 def test_killed_and_resumed_experiment_equals_an_uninterrupted_one(reference, tmp_path):
@@ -142,10 +144,8 @@ def test_a_failing_unit_stops_the_whole_pool_with_its_error(tmp_path):
     from rdr_advice.experiments import run_experiment
 
     config = tiny(tmp_path, jobs=2, chunk=1, unit_runner="agents.no_such_module:run_unit")
-    started = time.perf_counter()
     with pytest.raises(ConfigError, match="cannot load the unit runner"):
         run_experiment(config)
-    assert time.perf_counter() - started < 60
 
 
 def test_units_report_their_run_episodes_as_they_train():

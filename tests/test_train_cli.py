@@ -99,25 +99,38 @@ def test_train_shows_a_progress_bar_when_asked(capsys):
     assert "training" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("env, agent, wait", [("rdr_advice/MountainCar-v0", "pi-r", 5.0),
-                                              ("rdr_advice/DomesticRobot-v0", "npi-r", 25.0)])
-def test_ctrl_c_keeps_the_episodes_that_finished(tmp_path, env, agent, wait):
+@pytest.mark.parametrize("env, agent", [("rdr_advice/MountainCar-v0", "pi-r"),
+                                        ("rdr_advice/DomesticRobot-v0", "npi-r")])
+def test_ctrl_c_keeps_the_episodes_that_finished(tmp_path, env, agent):
     import json
     import os
+    import re
     import signal
     import subprocess
     import sys
+    import threading
     import time
 
     cli = os.path.join(os.path.dirname(sys.executable), "rdr-advice")
     out = tmp_path / "out"
     child = subprocess.Popen([cli, "train", "--env", env, "--agent", agent, "--episodes",
-                              "100000", "--seed", "0", "--out", str(out), "--no-progress"],
+                              "100000", "--seed", "0", "--out", str(out), "--progress"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              env=dict(os.environ, SDL_VIDEODRIVER="dummy"))
-    time.sleep(wait)
+    err_parts: list[str] = []
+    reader = threading.Thread(target=lambda: err_parts.extend(iter(
+        lambda: child.stderr.read(1), "")), daemon=True)
+    reader.start()
+    # Ctrl-C once the progress bar shows a finished episode (however loaded the machine is)
+    finished = re.compile(r"\|\s*[1-9][0-9]*/100000")
+    deadline = time.monotonic() + 300
+    while not finished.search("".join(err_parts)) and time.monotonic() < deadline:
+        assert child.poll() is None, "".join(err_parts)
+        time.sleep(0.1)
     child.send_signal(signal.SIGINT)
-    _, err = child.communicate(timeout=120)
+    child.wait(timeout=120)
+    reader.join(10)
+    err = "".join(err_parts)
     assert child.returncode == 130, err
     assert "stopped: wrote the finished episodes" in err and "Traceback" not in err
     config = json.loads((out / "config.json").read_text())
