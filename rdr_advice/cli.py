@@ -3,7 +3,8 @@
 Thin: it parses arguments and calls the library. Bad input of any kind (a rule file with errors,
 an unknown option value, a missing file) is reported on stderr as
 ``PATH:LINE:COL: error: MESSAGE`` with the source line and a caret where known (``PATH: error:
-MESSAGE`` where there is no position, as for a missing file), and the exit status is 2; no Python
+MESSAGE`` where there is no position, as for a missing file), followed by the file's warnings
+(``PATH:LINE:COL: warning: MESSAGE``, with a caret too), and the exit status is 2; no Python
 traceback is shown. Output into a closed pipe (``rdr-advice coverage FILE | head -3``) ends the
 command quietly with status 141 (128 + SIGPIPE), as other command-line tools do.
 """
@@ -20,7 +21,7 @@ from collections.abc import Sequence
 from .commands import COMMANDS
 from .errors import CornerstoneConflict, PathError, RdrAdviceError, RuleError
 
-__all__ = ["main", "build_parser", "report_error"]
+__all__ = ["main", "build_parser", "report_error", "report_warning"]
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -48,9 +49,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def report_error(err: BaseException, stream=None) -> None:
-    """Print ``err`` in the ``PATH:LINE:COL: error: MESSAGE`` format, with a caret."""
+def report_warning(warning, stream=None) -> None:
+    """Print ``warning`` (a :class:`~rdr_advice.language.RuleWarning`) as
+    ``PATH:LINE:COL: warning: MESSAGE``, with the source line and a caret where known."""
     stream = stream or sys.stderr
+    print(str(warning), file=stream)
+    caret = warning.caret() if hasattr(warning, "caret") else ""
+    if caret:
+        print(caret, file=stream)
+
+
+def report_error(err: BaseException, stream=None) -> None:
+    """Print ``err`` in the ``PATH:LINE:COL: error: MESSAGE`` format, with a caret; then the
+    warnings found in the same text (``err.warnings``), so one run shows everything."""
+    stream = stream or sys.stderr
+    _report_errors(err, stream)
+    for warning in getattr(err, "warnings", ()):
+        report_warning(warning, stream)
+
+
+def _report_errors(err: BaseException, stream) -> None:
     errors = getattr(err, "errors", None) or [err]
     for one in errors:
         if isinstance(one, RuleError):

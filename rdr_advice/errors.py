@@ -29,6 +29,7 @@ __all__ = [
     "Conflict",
     "ReadOnlyError",
     "did_you_mean",
+    "draw_caret",
 ]
 
 
@@ -65,8 +66,12 @@ class RuleError(RdrAdviceError, ValueError):
     is unknown (``line`` 0) and ``error: MESSAGE`` when ``path`` is ``None`` too (the error came
     from no text; the parser names text from no file ``<string>``). ``source_line`` holds the
     offending line of the source text when it is known, so a front end can draw a caret under
-    ``column``.
+    ``column``. ``warnings`` holds the warnings found in the same text before it was refused
+    (:class:`~rdr_advice.language.RuleWarning`, in source order), so a front end can show
+    everything in one pass; it is empty for errors that no parse raised.
     """
+
+    warnings: tuple = ()
 
     def __init__(
         self,
@@ -107,22 +112,29 @@ class RuleError(RdrAdviceError, ValueError):
         return self
 
     def caret(self) -> str:
-        """The source line and a caret under the column (empty when the line is unknown).
+        """The source line and a caret under the column (empty when the line is unknown); see
+        :func:`draw_caret`."""
+        return draw_caret(self.source_line, self.column)
 
-        A line longer than ``CARET_WIDTH`` characters is cut to a window around the column,
-        with ``...`` where it was cut.
-        """
-        if self.source_line is None or self.column <= 0:
-            return ""
-        line, column = self.source_line, self.column
-        if len(line) > CARET_WIDTH:
-            start = max(0, min(column - 1 - CARET_WIDTH // 2, len(line) - CARET_WIDTH))
-            head = "..." if start > 0 else ""
-            tail = "..." if start + CARET_WIDTH < len(line) else ""
-            line = head + line[start:start + CARET_WIDTH] + tail
-            column = column - start + len(head)
-        prefix = "".join(ch if ch == "\t" else " " for ch in line[: column - 1])
-        return f"{line}\n{prefix}^"
+
+def draw_caret(source_line: str | None, column: int) -> str:
+    """``source_line`` and, below it, a caret under ``column`` (1-based); ``""`` when the line
+    or the column is unknown. Errors and warnings are drawn with it.
+
+    A line longer than ``CARET_WIDTH`` characters is cut to a window around the column, with
+    ``...`` where it was cut.
+    """
+    if source_line is None or column <= 0:
+        return ""
+    line = source_line
+    if len(line) > CARET_WIDTH:
+        start = max(0, min(column - 1 - CARET_WIDTH // 2, len(line) - CARET_WIDTH))
+        head = "..." if start > 0 else ""
+        tail = "..." if start + CARET_WIDTH < len(line) else ""
+        line = head + line[start:start + CARET_WIDTH] + tail
+        column = column - start + len(head)
+    prefix = "".join(ch if ch == "\t" else " " for ch in line[: column - 1])
+    return f"{line}\n{prefix}^"
 
 
 #: the most characters of a source line that :meth:`RuleError.caret` shows

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from importlib import resources
 
@@ -35,7 +35,7 @@ from .conditions import (
     Or,
     format_value,
 )
-from .errors import ConfigError, RuleError, RuleSyntaxError, did_you_mean
+from .errors import ConfigError, RuleError, RuleSyntaxError, did_you_mean, draw_caret
 from .limits import (
     MAX_EXCEPT_DEPTH,
     MAX_NESTING,
@@ -98,15 +98,33 @@ class RuleErrors(RuleError):
 
 
 class RuleWarning:
-    """A finding that does not stop a file from loading (``PATH:LINE:COL: warning: MESSAGE``)."""
+    """A finding that does not stop a file from loading (``PATH:LINE:COL: warning: MESSAGE``).
 
-    __slots__ = ("message", "path", "line", "column")
+    ``source_line`` is the line of the text it points into, when known, so that
+    :meth:`caret` can draw it as errors are drawn (:meth:`RuleError.caret
+    <rdr_advice.errors.RuleError.caret>`).
+    """
 
-    def __init__(self, message: str, path: str, line: int, column: int) -> None:
+    __slots__ = ("message", "path", "line", "column", "source_line")
+
+    def __init__(self, message: str, path: str, line: int, column: int,
+                 source_line: str | None = None) -> None:
         self.message, self.path, self.line, self.column = message, path, line, column
+        self.source_line = source_line
 
     def __str__(self) -> str:
         return f"{self.path}:{self.line}:{self.column}: warning: {self.message}"
+
+    def with_lines(self, lines: Sequence[str]) -> "RuleWarning":
+        """Return this warning with ``source_line`` taken from ``lines`` (the text split at
+        ``\\n``), when its line is among them."""
+        if 0 < self.line <= len(lines):
+            self.source_line = lines[self.line - 1]
+        return self
+
+    def caret(self) -> str:
+        """The source line and a caret under the column (``""`` when the line is unknown)."""
+        return draw_caret(self.source_line, self.column)
 
     def __repr__(self) -> str:
         return f"RuleWarning({str(self)!r})"
@@ -754,7 +772,7 @@ def parse(text: str, *, path: str | None = None, env: str | None = None,
     if builder.errors:
         _raise(builder, text)
     kb = KnowledgeBase(schema=resolved, rules=top, default=default_action, name=kb_name,
-                       env=env_id, path=path, warnings=builder.warnings)
+                       env=env_id, path=path, warnings=_with_lines(builder.warnings, text))
     first_decl = min((_position(d)[0] for d in decls), default=None)
     _attach_comments(text, top, first_decl, kb)
     cornerstone_errors = kb.cornerstone_errors()
@@ -807,10 +825,20 @@ def _build_schema(builder: _Builder, feature_block: Tree, action_block: Tree) ->
 
 
 def _raise(builder: _Builder, text: str):
+    """Raise the builder's errors (one :class:`RuleError`, or :class:`RuleErrors`), carrying
+    the warnings found so far as ``warnings``, each with its source line."""
     errors = [e.with_location(text=text) for e in builder.errors]
-    if len(errors) == 1:
-        raise errors[0]
-    raise RuleErrors(errors)
+    err = errors[0] if len(errors) == 1 else RuleErrors(errors)
+    err.warnings = tuple(_with_lines(builder.warnings, text))
+    raise err
+
+
+def _with_lines(warnings: list[RuleWarning], text: str) -> list[RuleWarning]:
+    """``warnings`` in source order, each with its source line from ``text``."""
+    if not warnings:
+        return []
+    lines = text.split("\n")
+    return [w.with_lines(lines) for w in sorted(warnings, key=lambda w: (w.line, w.column))]
 
 
 def _parse_tree(parser: lark.Lark, text, path: str, *, what: str,

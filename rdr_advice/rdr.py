@@ -364,8 +364,8 @@ class KnowledgeBase:
         try:
             return view.classify(case)
         except KeyError as err:
-            raise RuleError(f"case is missing feature {err.args[0]!r}, which rule conditions "
-                            "read") from None
+            raise self.schema.missing_feature(case, err.args[0], "which rule conditions read"
+                                              ) from None
         except TypeError:
             if not isinstance(case, Mapping):
                 raise RuleError(f"a case is a mapping of feature names to values, got "
@@ -410,7 +410,13 @@ class KnowledgeBase:
 
     # -- validation ------------------------------------------------------------------
     def cornerstone_errors(self) -> list[RuleError]:
-        """One error per cornerstone case that does not get its rule's action."""
+        """One error per cornerstone case that does not get its rule's action.
+
+        When the case fails the condition of its own rule, or of a rule the rule is an
+        exception of, the error says so, with the case's values of the features that condition
+        reads; otherwise (another rule takes the case first, or an exception of the rule
+        concludes differently) it names the rule that concludes the case.
+        """
         errors = []
         for r in self.rules:
             for k, case in enumerate(r.cases):
@@ -418,12 +424,26 @@ class KnowledgeBase:
                 if got.action != r.action:
                     line, column = (r.case_positions[k] if k < len(r.case_positions)
                                     else (r.line, r.column))
-                    by = f"rule {got.rule!r}" if got.rule else "the root (default)"
-                    errors.append(RuleError(
-                        f"cornerstone case of rule {r.name!r} gets {got.action or 'none'} from "
-                        f"{by}, not {r.action or 'none'}", path=self.path, line=line,
-                        column=column))
+                    errors.append(RuleError(self._cornerstone_problem(r, case, got),
+                                            path=self.path, line=line, column=column))
         return errors
+
+    def _cornerstone_problem(self, rule: Rule, case: Mapping, got: Conclusion) -> str:
+        """Why the cornerstone ``case`` of ``rule`` gets ``got``, not the rule's action."""
+        what = f"cornerstone case of rule {rule.name!r}"
+        lineage = [block[i] for block, i in self._lineage(rule.name)]
+        for depth, owner in enumerate(lineage):
+            if not owner.condition.holds(case):
+                values = ", ".join(f"{n} = {format_value(case[n])}"
+                                   for n in self.schema.names if n in owner.condition.features())
+                up = len(lineage) - 1 - depth
+                text = f"'{owner.condition.text()}'"
+                whose = (f"its condition {text}" if up == 0 else
+                         f"the condition {text} of its {'parent' if up == 1 else 'ancestor'} "
+                         f"rule {owner.name!r}")
+                return f"{what} does not satisfy {whose}" + (f" ({values})" if values else "")
+        by = f"rule {got.rule!r}" if got.rule else "the root (default)"
+        return f"{what} gets {got.action or 'none'} from {by}, not {rule.action or 'none'}"
 
     # -- knowledge acquisition -------------------------------------------------------
     def _as_condition(self, condition) -> Condition:

@@ -241,6 +241,27 @@ class FeatureSchema:
             out[feat.name] = feat.check_value(case[feat.name], strict_range=strict_range)
         return out
 
+    def missing_feature(self, case: Mapping, name: str, why: str = "", *,
+                        what: str = "case") -> RuleError:
+        """The error for a ``case`` (``what="columns"``: a batch's columns) that lacks the
+        feature ``name``: it says so (and ``why`` the feature is needed), then names the first
+        key of ``case`` that is no feature, with the feature it may be a misspelling of
+        (``case is missing feature 'position'; case has unknown feature 'positon'; did you mean
+        'position'?``). Made only once a lookup has failed: the fast paths pay nothing for it."""
+        plural = what != "case"
+        message = f"{what} {'are' if plural else 'is'} missing feature {name!r}"
+        if why:
+            message += f", {why}"
+        unknown = next((k for k in case if k not in self._by_name), None)
+        hint = None
+        if unknown is not None:
+            absent = [f for f in self._by_name if f not in case]
+            hint = did_you_mean(str(unknown), absent) or did_you_mean(str(unknown), self._by_name)
+            message += f"; {what} {'have' if plural else 'has'} unknown feature {unknown!r}"
+            if hint:
+                message += f"; did you mean {hint!r}?"
+        return RuleError(message, suggestion=hint)
+
     def encode_columns(self, columns: Mapping[str, Iterable], names: Iterable[str] | None = None
                        ) -> tuple[dict[str, np.ndarray], int]:
         """Turn ``columns`` (name -> array) into float64 arrays (enums as value codes, bools as
@@ -256,7 +277,7 @@ class FeatureSchema:
         for name in wanted:
             feat = self.feature(name)
             if name not in columns:
-                raise RuleError(f"columns are missing feature {name!r}")
+                raise self.missing_feature(columns, name, what="columns")
             raw = np.asarray(columns[name])
             if raw.ndim != 1:
                 raise RuleError(f"column {name!r} must be one-dimensional, got shape {raw.shape}")

@@ -420,3 +420,91 @@ def test_a_failed_atomic_write_leaves_no_temporary_file(tmp_path, monkeypatch):
         store.atomic_write_text(path, "new text")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["kb.rdr"]
     assert path.read_text() == HEADER
+
+
+# -- 6. check shows everything in one pass, and says what is wrong directly --------------------
+
+OFF_GRID = (f"warning: 1.2 is not a value of feature 'speed' (its values are 1.0 + k * 0.5); "
+            "speed never equals it")
+
+
+def test_check_prints_the_warnings_after_the_errors_when_a_file_has_both(tmp_path, capsys):
+    path = write(tmp_path, HEADER + "rule r1: if speed in {1.2} then a\n"
+                                    "rule r2: if velocty > 0 then b\n")
+    assert main(["check", str(path)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"{path}:{RULE_LINE + 1}:13: error: unknown feature 'velocty'",
+        "rule r2: if velocty > 0 then b",
+        " " * 12 + "^",
+        f"{path}:{RULE_LINE}:23: {OFF_GRID}",
+        "rule r1: if speed in {1.2} then a",
+        " " * 22 + "^",
+    ]
+
+
+def test_the_error_of_a_file_with_warnings_carries_them_in_source_order():
+    err = loads_error(HEADER + "rule r1: if speed == 1.2 then a\nrule r2: if x > 3 then b\n"
+                               "rule r3: if n < 2 then c\n")
+    assert [(w.line, w.column) for w in err.warnings] == [(RULE_LINE, 22), (RULE_LINE + 1, 17)]
+    assert err.warnings[0].caret() == "rule r1: if speed == 1.2 then a\n" + " " * 21 + "^"
+    assert rdr_advice.RuleError("no text").warnings == ()
+
+
+def test_check_draws_a_caret_under_every_warning_of_a_file_that_loads(tmp_path, capsys):
+    path = write(tmp_path, HEADER + "rule r1: if speed in {1.2} then a\n")
+    assert main(["check", str(path)]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.splitlines() == [
+        f"{path}:{RULE_LINE}:6: warning: rule 'r1' is unreachable: its condition "
+        "'speed in {1.2}' holds for no state",
+        "rule r1: if speed in {1.2} then a",
+        " " * 5 + "^",
+        f"{path}:{RULE_LINE}:23: {OFF_GRID}",
+        "rule r1: if speed in {1.2} then a",
+        " " * 22 + "^",
+    ]
+    assert captured.out.endswith("2 warnings\n")
+
+
+@pytest.mark.parametrize("rules, message", [
+    ("rule r1: if x < 0.5 then a\nrule r2: if x > 0 then b\n  case { x: -0.5, n: 1, speed: 1.0 }\n",
+     "cornerstone case of rule 'r2' does not satisfy its condition 'x > 0.0' (x = -0.5)"),
+    ("rule r2: if x > 0 and speed >= 2 then b\n  case { x: 0.5, n: 1, speed: 1.0 }\n",
+     "cornerstone case of rule 'r2' does not satisfy its condition 'x > 0.0 and speed >= 2.0' "
+     "(x = 0.5, speed = 1.0)"),
+    ("rule p: if n > 3 then a\n  except {\n    rule r2: if x > 0 then b\n"
+     "      case { x: 0.5, n: 1, speed: 1.0 }\n  }\n",
+     "cornerstone case of rule 'r2' does not satisfy the condition 'n > 3' of its parent rule 'p' "
+     "(n = 1)"),
+    ("rule r1: if x < 0.5 then a\nrule r2: if x > 0 then b\n  case { x: 0.25, n: 1, speed: 1.0 }\n",
+     "cornerstone case of rule 'r2' gets a from rule 'r1', not b"),
+    ("rule r2: if x > 0 then b\n  case { x: 0.25, n: 1, speed: 1.0 }\n  except {\n"
+     "    rule r3: if n < 5 then none\n  }\n",
+     "cornerstone case of rule 'r2' gets none from rule 'r3', not b"),
+], ids=["own-condition", "own-condition-two-features", "parent-condition", "taken-by-sibling",
+        "taken-by-exception"])
+def test_a_cornerstone_that_fails_its_rules_condition_is_reported_directly(rules, message):
+    err = loads_error(HEADER + rules)
+    assert err.message == message
+    assert err.source_line.lstrip().startswith("case {")
+
+
+def test_classify_with_a_misspelt_key_names_the_unknown_key_with_a_suggestion():
+    kb = rdr_advice.loads(HEADER.replace("x:", "position:")
+                          + "rule r: if position > 0 then a\n")
+    case = {"positon": 0.5, "n": 1, "speed": 1.0}
+    with pytest.raises(RuleError, match=re.escape(
+            "case is missing feature 'position', which rule conditions read; case has unknown "
+            "feature 'positon'; did you mean 'position'?")) as info:
+        kb.classify(case)
+    assert info.value.suggestion == "position"
+    with pytest.raises(RuleError, match=re.escape(
+            "unknown feature 'positon'; did you mean 'position'?")):
+        kb.schema.check(case)
+    with pytest.raises(RuleError, match=re.escape(
+            "columns are missing feature 'position'; columns have unknown feature 'positon'; "
+            "did you mean 'position'?")):
+        kb.classify_batch({"positon": np.array([0.5])})
+    with pytest.raises(RuleError) as info:  # no unknown key: the message stays as it was
+        kb.classify({"n": 1})
+    assert info.value.message == "case is missing feature 'position', which rule conditions read"

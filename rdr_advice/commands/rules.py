@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 
+from ..cli import report_warning
 from ..errors import RuleError
 from ..wording import counted
 
@@ -15,7 +16,8 @@ __all__ = ["add_parser", "parse_state"]
 def add_parser(sub) -> None:
     check = sub.add_parser("check", help="check a rule file and summarise it",
                            description="Check a rule file: syntax, names, types, cornerstones. "
-                           "Exit 0 with a one-line summary, or 2 with every error.")
+                           "Exit 0 with a one-line summary, or 2 with every error; warnings are "
+                           "shown either way.")
     check.add_argument("file", help="the rule file")
     check.add_argument("--env", help="environment id whose features the file uses")
     check.set_defaults(handler=run_check)
@@ -44,17 +46,15 @@ def _load(args):
     return load(args.file, env=args.env)
 
 
-def _print_warnings(kb) -> None:
-    for warning in kb.warnings:
-        print(str(warning), file=sys.stderr)
-
-
 def run_check(args: argparse.Namespace) -> int:
-    kb = _load(args)
-    _print_warnings(kb)
-    findings = _verification_warnings(kb)
-    for finding in findings:
-        print(finding, file=sys.stderr)
+    from .. import parse
+    from ..store import read_text
+
+    text = read_text(args.file)
+    kb = parse(text, path=args.file, env=args.env)
+    findings = _verification_warnings(kb, text)
+    for warning in sorted([*kb.warnings, *findings], key=lambda w: (w.line, w.column)):
+        report_warning(warning)
     depth = max((_depth(r, kb) for r in kb.top_rules), default=0)
     cases = len(kb.cornerstones())
     label = f"knowledge base {kb.name!r}" if kb.name else "knowledge base"
@@ -65,14 +65,15 @@ def run_check(args: argparse.Namespace) -> int:
     return 0
 
 
-def _verification_warnings(kb) -> list[str]:
-    """Unreachable and shadowed rules as warnings, when the coverage module is present."""
+def _verification_warnings(kb, text: str) -> list:
+    """Unreachable and shadowed rules as warnings (with their source lines from ``text``), when
+    the coverage module is present."""
     try:
         from ..testing import verify
     except ImportError:
         return []
-    report = verify(kb)
-    return [str(w) for w in report.warnings()]
+    lines = text.split("\n")
+    return [w.with_lines(lines) for w in verify(kb).warnings()]
 
 
 def _depth(rule, kb) -> int:
