@@ -144,6 +144,10 @@ class CompiledView:
         self._tables: dict[CellIndex, np.ndarray | None] = {}
         self._own = _UNSET
 
+    def __reduce__(self):
+        # the executors are closures: a pickled view is the tree, made again when unpickled
+        return (_remake_view, (self.top_rules, self.schema, self.default, self.chain_after))
+
     # -- one case --------------------------------------------------------------------------
     def walk(self, case: Mapping) -> Conclusion:
         """The conclusion for ``case`` by the loop of :meth:`position`."""
@@ -316,3 +320,8 @@ def _classify_rows(block, columns, idx, rows, out) -> None:
         if not rest.size:
             return
         idx = rest
+
+
+def _remake_view(top_rules, schema, default, chain_after) -> CompiledView:
+    """An unpickled :class:`CompiledView`: the same tree, its executors made afresh."""
+    return CompiledView(top_rules, schema, default, chain_after=chain_after)

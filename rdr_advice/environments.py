@@ -13,7 +13,7 @@ from functools import lru_cache
 from .errors import RuleError, did_you_mean
 from .schema import FeatureSchema
 
-__all__ = ["schema_for_env", "PROJECT_ENV_IDS"]
+__all__ = ["schema_for_env", "published_schema", "PROJECT_ENV_IDS"]
 
 PROJECT_ENV_IDS = (
     "rdr_advice/MountainCar-v0",
@@ -22,12 +22,26 @@ PROJECT_ENV_IDS = (
 )
 
 
-@lru_cache(maxsize=None)
 def schema_for_env(env_id: str) -> FeatureSchema:
     """The schema published by ``gymnasium.make(env_id).unwrapped.schema``.
 
     Raises :class:`RuleError` when the id is unknown (with a suggestion) or the environment
     publishes no schema.
+    """
+    schema = published_schema(env_id)
+    if schema is None:
+        raise RuleError(f"environment {env_id!r} publishes no FeatureSchema (env.unwrapped.schema); "
+                        "a rule file declares its features in observation order with "
+                        "'features { ... }' and 'actions { ... }' after its env line")
+    return schema
+
+
+@lru_cache(maxsize=None)
+def published_schema(env_id: str) -> FeatureSchema | None:
+    """The schema ``gymnasium.make(env_id).unwrapped.schema``, or ``None`` when the environment
+    publishes none (any gymnasium env: see :mod:`rdr_advice.wrappers`).
+
+    Raises :class:`RuleError` when the id is unknown (with a suggestion).
     """
     import gymnasium
 
@@ -43,6 +57,4 @@ def schema_for_env(env_id: str) -> FeatureSchema:
         schema = getattr(env.unwrapped, "schema", None)
     finally:
         env.close()
-    if not isinstance(schema, FeatureSchema):
-        raise RuleError(f"environment {env_id!r} publishes no FeatureSchema (env.unwrapped.schema)")
-    return schema
+    return schema if isinstance(schema, FeatureSchema) else None

@@ -686,12 +686,11 @@ def parse(text: str, *, path: str | None = None, env: str | None = None,
         builder.error(f"file is bound to env {env_id!r} but {env!r} was asked for", seen["env_decl"])
     resolved = schema
     if env_for_schema is not None and not builder.errors:
-        from .environments import schema_for_env
-
+        where = seen.get("env_decl") or (1, 1)
         try:
-            env_schema = schema_for_env(env_for_schema)
+            env_schema = _env_schema(env_for_schema, declared=file_schema is not None
+                                     or resolved is not None)
         except RuleError as err:
-            where = seen.get("env_decl") or (1, 1)
             builder.error(err.message, where)
             env_schema = None
         if env_schema is not None:
@@ -938,6 +937,32 @@ def _check_comment(comment: str, what: str) -> None:
     check_string(comment, what)
 
 
+def _env_schema(env_id: str, *, declared: bool) -> FeatureSchema | None:
+    """The schema the environment ``env_id`` publishes, which a file bound to it must agree
+    with (:func:`rdr_advice.environments.published_schema`). ``None`` for an env such as
+    gymnasium's ``CartPole-v1`` that publishes none when features are ``declared`` (in the file
+    or given): they are its observation's, in order (see :mod:`rdr_advice.wrappers`).
+    :class:`RuleError` for an unknown env, or one that publishes none when none are declared.
+    """
+    from .environments import published_schema
+
+    schema = published_schema(env_id)
+    if schema is None and not declared:
+        raise RuleError(f"environment {env_id!r} publishes no FeatureSchema; declare its "
+                        "observation's features in order with 'features { ... }' and its "
+                        "actions with 'actions { ... }' after the env line")
+    return schema
+
+
+def _declares_features(kb) -> bool:
+    """Whether the text of ``kb`` (bound to an env) declares its features: when the env's
+    profile declares no schema, or one that differs from the knowledge base's."""
+    try:
+        return _env_schema(kb.env, declared=True) != kb.schema
+    except RuleError:  # an unknown env id: the file names it only, as before
+        return False
+
+
 def format_kb(kb) -> str:
     """The canonical text of a knowledge base (what ``rdr-advice fmt`` prints).
 
@@ -950,7 +975,7 @@ def format_kb(kb) -> str:
         out.append(f"knowledge_base {_escape(kb.name)}")
     if kb.env is not None:
         out.append(f"env {_escape(kb.env)}")
-    else:
+    if kb.env is None or _declares_features(kb):
         out.append(kb.schema.describe())
     out.append(f"default {kb.default or 'none'}")
     if kb.top_rules:

@@ -57,6 +57,11 @@ class _ClusterAdvice(AdviceModel):
         self._everywhere: np.ndarray | None = None
         self._everywhere_true = False
 
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_last"] = None  # a cache of the last batch, not part of the model
+        return state
+
     def _assign_states(self, states) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_assign` of ``states.vector``, kept for the last batch (an agent looks up a
         batch and then records advice for it; a :class:`States` is not changed after it is

@@ -111,6 +111,12 @@ class RuleAdvice(AdviceModel):
         self.refused = 0
         """How many pieces of advice were dropped under ``on_conflict="refuse"``."""
 
+    def __getstate__(self) -> dict:
+        # the groups hold the knowledge bases' compiled views (closures): made again on use
+        state = dict(self.__dict__)
+        state["_groups"] = None
+        return state
+
     @property
     def n_entries(self) -> int:
         return int(self._next.max())
