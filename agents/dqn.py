@@ -8,7 +8,8 @@ agent steps (``epsilon_schedule="episode-multiplicative"``: ``epsilon_start`` ti
 ``epsilon_decay`` per finished episode, floored at ``epsilon_end``, the [SEN] code's).
 Its advice machinery is the tabular agents' (:mod:`agents.tabular`): an
 :class:`~rdr_advice.advice.AdviceModel`, a :class:`~rdr_advice.users.User` and
-:class:`~rdr_advice.ppr.PPR`.
+:class:`~rdr_advice.ppr.PPR`, stepped by the one advised step
+(:class:`rdr_advice.advised.AdvisedStep`: lookup, PPR, user, record, log).
 
 One step (informative advice; ``reuse="before-policy"``, the default)::
 
@@ -94,11 +95,12 @@ import torch.nn.functional as F
 
 from rdr_advice.advice import (INFORMATIVE, AdviceModel, KMeansAdvice, NoAdvice,
                                OnlineClusterAdvice, States)
+from rdr_advice.advised import AdvisedStep
 from rdr_advice.agent_names import PRESET_NAMES, AgentSpec, resolve_agent, short_name
 from rdr_advice.checks import is_int, is_number, positive_int
 from rdr_advice.errors import ConfigError, PathError, did_you_mean
 from rdr_advice.ppr import PPR, PPRConfig
-from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE, EpisodeEnd, Query,
+from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
                               StateUser, User, UserProfile, preset)
 
 from .factory import ClusterConfig
@@ -397,6 +399,11 @@ class DQNAgent:
         self.advice_model = advice_model
         self.user = user
         self.ppr = PPR(ppr if ppr is not None else PPRConfig(), 1)
+        #: the advised step (lookup, PPR, user, record, log); ``None`` for the unassisted DQN
+        self.advisor = (AdvisedStep(advice_model, user, self.ppr, actions=self.action_names,
+                                    runs=[self.run], log=bool(log_interactions),
+                                    store_true_action=store_true_action)
+                        if user is not None or advice_model.persistent else None)
         self.reuse = reuse
         self.store_true_action = store_true_action
         self.image_downsample = int(image_downsample)
@@ -502,6 +509,38 @@ class DQNAgent:
                       vector=cluster_vectors(frame[None], self.cluster_features,
                                              self.image_downsample) if vector else None)
 
+    def _advised_action(self, advisor: AdvisedStep, obs, info, u: np.ndarray, eps: float,
+                        random_branch: bool) -> tuple[int, bool, bool, float]:
+        """One advised step's action (the module docstring's step; ``u``: the step's uniforms,
+        explore, PPR, random action, then the user's); returns it with whether stored advice
+        was followed, whether the model held advice, and the probability of following it."""
+        A = self.n_actions
+        states = self._states(obs, info, self.advice_model.persistent)
+        if not random_branch:
+            def own():  # epsilon-greedy, only when the stored advice is not followed
+                if u[0, 0] < eps:
+                    return min(int(u[0, 2] * A), A - 1), SOURCE_EXPLORE
+                return self.greedy_action(obs), SOURCE_POLICY
+
+            uniforms = np.concatenate((u[:, 1:2], u[:, 3:]), axis=1)
+            advised = advisor.step(states, own, uniforms)
+            return (int(advised.action[0]), bool(advised.reused[0]), bool(advised.covered[0]),
+                    float(advised.probability[0]))
+        # the [SEN] code's normal_action: stored advice only in epsilon-greedy's random branch
+        stored = advisor.lookup(states)
+        if u[0, 0] < eps:
+            action, source = min(int(u[0, 2] * A), A - 1), SOURCE_EXPLORE
+            stored = advisor.follow(stored, u[:, 1])
+            if stored.follow[0]:
+                action, source = int(stored.lookup.value[0]), SOURCE_REUSE
+        else:
+            action, source = self.greedy_action(obs), SOURCE_POLICY
+        advised = advisor.consult(states, np.array([action]), np.array([source]), stored,
+                                  u[:, 3:])
+        advisor.end_step()
+        return (int(advised.action[0]), bool(stored.follow[0]), bool(stored.covered[0]),
+                float(stored.probability[0]))
+
     # -- training ------------------------------------------------------------------------
     def train(self, episodes: int, *, progress=False,
               greedy_every: int | None = None) -> TrainingResult:
@@ -523,14 +562,10 @@ class DQNAgent:
         if greedy_every is not None:
             positive_int("greedy_every", greedy_every)
         cfg = self.config
-        env, replay, model, user, ppr = self.env, self.replay, self.advice_model, self.user, self.ppr
-        persistent = model.persistent
-        per_entry = ppr.config.per_entry
+        env, replay, ppr = self.env, self.replay, self.ppr
+        advisor = self.advisor
         random_branch = self.reuse == "random-branch"
-        store_true = self.store_true_action and persistent
-        names = self.action_names
         A = self.n_actions
-        no_cover = np.zeros(1, dtype=bool)
         one_run = np.zeros(1, dtype=np.int64)
         steps_out = np.zeros((1, episodes), dtype=np.int64)
         rewards_out = np.zeros((1, episodes))
@@ -540,7 +575,10 @@ class DQNAgent:
         greedy_at: list[int] = []
         greedy_steps: list[int] = []
         greedy_rewards: list[float] = []
-        log: list[dict] | None = [] if self.log_interactions else None
+        if advisor is not None:  # the queries show this agent's episode count
+            advisor.episode[0], advisor.step_in_episode[0] = self.episodes, 0
+        inter_mark = int(advisor.interactions[0]) if advisor is not None else 0
+        log_start = len(advisor.log) if advisor is not None and advisor.log is not None else 0
         bar = progress_bar(progress, episodes, "episodes")
         reset_seed = None if self._env_seeded else run_int_seed(self.seed, self.run, "env")
         self._env_seeded = True
@@ -552,6 +590,8 @@ class DQNAgent:
 
         def finish(done: int) -> TrainingResult:
             g = len(greedy_at)
+            log = (advisor.log[log_start:] if advisor is not None and advisor.log is not None
+                   else ([] if self.log_interactions else None))
             return TrainingResult((self.run,), steps_out[:, :done], rewards_out[:, :done],
                                   inter_out[:, :done], reuse_out[:, :done], np.zeros((1, 0, A)),
                                   log, info={"config": asdict(cfg), "ppr": asdict(ppr.config),
@@ -577,59 +617,17 @@ class DQNAgent:
                 while True:
                     u = self.streams.next()
                     eps = cfg.epsilon(self.steps, self.episodes)
-                    states = None
-                    action = -1
-                    source = SOURCE_POLICY
-                    covered = no_cover
-                    if persistent:
-                        states = self._states(obs, info, True)
-                        stored = model.lookup(states)
-                        covered = stored.entry >= 0
-                        if covered[0]:
+                    if advisor is None:  # the unassisted DQN: epsilon-greedy alone
+                        action = (min(int(u[0, 2] * A), A - 1) if u[0, 0] < eps
+                                  else self.greedy_action(obs))
+                    else:
+                        action, reused, covered, rate = self._advised_action(
+                            advisor, obs, info, u, eps, random_branch)
+                        ep_reuse += reused
+                        if covered:
                             ep_covered += 1
-                            rate = float(ppr.probability(stored.entry)[0])
                             ep_prob += eps * rate if random_branch else rate
-                        if not random_branch and ppr.reuse(stored.entry, u[:, 1])[0]:
-                            action = int(stored.value[0])
-                            source = SOURCE_REUSE
-                            ep_reuse += 1
-                    if action < 0:
-                        if u[0, 0] < eps:
-                            action = min(int(u[0, 2] * A), A - 1)
-                            source = SOURCE_EXPLORE
-                            if random_branch and persistent \
-                                    and ppr.reuse(stored.entry, u[:, 1])[0]:
-                                action = int(stored.value[0])
-                                source = SOURCE_REUSE
-                                ep_reuse += 1
-                        else:
-                            action = self.greedy_action(obs)
-                    if user is not None:
-                        if states is None:
-                            states = self._states(obs, info, False)
-                        query = Query(states, np.array([action]), np.array([source]), covered,
-                                      names, episode=np.array([self.episodes]),
-                                      step=np.array([ep_steps]))
-                        response = user.advise(query, u[:, 3:])
-                        if response.given[0]:
-                            advised = int(response.action[0])
-                            kept = response.action[:1]
-                            if store_true:
-                                kept = response.true_action[:1]
-                            if log is not None:
-                                record = {"run": self.run, "episode": self.episodes,
-                                          "step": ep_steps, "state": states.case(0),
-                                          "intended": names[action], "advice": names[advised],
-                                          "source": "state"}
-                                if store_true:
-                                    record["stored"] = names[int(kept[0])]
-                                log.append(record)
-                            action = advised
-                            ep_inter += 1
-                            if persistent:
-                                entries = model.record(one_run, states, kept)
-                                if per_entry:
-                                    ppr.advised(one_run, entries)
+                        ep_inter = int(advisor.interactions[0]) - inter_mark
                     next_obs, reward, terminated, truncated, info = env.step(action)
                     replay.push(action, reward, terminated, next_obs)
                     self.steps += 1
@@ -641,8 +639,6 @@ class DQNAgent:
                         self.update()
                     if self.steps % target_every == 0:
                         self.sync_target()
-                    if per_entry:
-                        ppr.end_step()
                     if terminated or truncated:
                         break
                     obs = next_obs
@@ -653,12 +649,15 @@ class DQNAgent:
                 reuse_out[0, episode] = ep_reuse
                 if ep_covered:
                     prob_out[0, episode] = ep_prob / ep_covered
-                if user is not None:  # before env.reset: the environment shows the final state
-                    user.episodes_ended(EpisodeEnd(one_run, np.array([self.episodes]),
-                                                   np.array([ep_world]), np.array([ep_return])))
+                inter_mark += ep_inter
+                # the user first (before env.reset: the environment shows the final state),
+                # then PPR
+                if advisor is not None:
+                    advisor.end_episode(steps=[ep_world], returns=[ep_return])
+                else:
+                    ppr.end_episode(one_run)
                 self.episodes += 1
                 episodes_done = episode + 1
-                ppr.end_episode(one_run)
                 if greedy_every is not None and episodes_done % greedy_every == 0:
                     g_steps, g_reward = self.greedy_episode()
                     greedy_at.append(episodes_done)

@@ -16,6 +16,8 @@ from rdr_advice.experiments.runner import Unit
 from rdr_advice.experiments.spec import experiment
 from rdr_advice.ppr import PPRConfig
 
+from .protocol import Agent
+
 __all__ = ["run_unit"]
 
 
@@ -41,14 +43,14 @@ def run_unit(unit: Unit, progress: Callable[[int], None] | None = None) -> list[
         return _robot_unit(unit, base, PPRConfig(**ppr), learner, unit.greedy_every, progress)
     from .factory import build_tabular_agent
 
-    agent = build_tabular_agent(unit.env, resolve_agent(base), seed=unit.seed, runs=unit.runs,
-                                ppr=PPRConfig(**ppr))
+    agent: Agent = build_tabular_agent(unit.env, resolve_agent(base), seed=unit.seed,
+                                       runs=unit.runs, ppr=PPRConfig(**ppr))
     width = len(unit.runs)
     try:
         result = agent.train(unit.episodes, greedy_every=unit.greedy_every, progress=(
             (lambda n: progress(n * width)) if progress is not None else False))
     finally:
-        agent.env.close()
+        agent.close()
     return [RunRecord.from_result(unit.key, unit.seed, result, i)
             for i in range(len(result.runs))]
 

@@ -29,6 +29,16 @@ explore-or-not, the random action, ``A`` tie-breaking noises (among actions with
 ``tie_noise`` of the best one -- exact ties in practice -- one is picked uniformly), the PPR draw
 and the user's draws.
 
+The step above is :class:`rdr_advice.advised.AdvisedStep`'s (lookup, PPR, user, record, log),
+written here in its vectorised form: the agent draws its uniforms in blocks of 256 steps and
+hands a block to the user at once (:meth:`~rdr_advice.users.User.for_block`), folds
+epsilon-greedy and tie-breaking into one argmax, takes evaluative advice (judged after the
+step), masks the runs that finished their episodes, logs knowledge silences, and binds its
+per-step numpy calls (the step costs a few microseconds; the component's per-call checks, case
+handling and result tuple would cost more than the step's work, and the speed goals of
+``benchmarks/agents.py`` would not hold). ``tests/test_advised.py`` checks that both give the
+same Q-tables, interaction logs and episode lengths from the same uniforms.
+
 A run stops learning after its ``episodes`` episodes (its Q-table, advice and PPR state freeze)
 while slower runs of the batch finish theirs.
 
@@ -46,9 +56,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from rdr_advice.advice import (EVALUATIVE, INFORMATIVE, AdviceModel, NoAdvice, RuleAdvice,
+from rdr_advice.advice import (EVALUATIVE, INFORMATIVE, AdviceModel, NoAdvice,
                                States, StateEncoder, check_advice_type)
 from rdr_advice.advice.base import ZERO, count_true, select
+from rdr_advice.advised import check_rules_user
 from rdr_advice.checks import positive_int
 from rdr_advice.errors import ConfigError
 from rdr_advice.ppr import PPR, PPRConfig
@@ -259,10 +270,7 @@ class TabularAgent:
             if user.advice_type != self.advice_type:
                 raise ConfigError(f"the user gives {user.advice_type} advice, the agent takes "
                                   f"{self.advice_type}")
-            if isinstance(advice_model, RuleAdvice) and not user.gives_rules:
-                raise ConfigError("a rule-based advice model keeps advice that comes with rules; "
-                                  "this user advises single states (use the broad model, which "
-                                  "keeps both)")
+            check_rules_user(advice_model, user)
         self.user = user
         self.ppr = PPR(ppr if ppr is not None else PPRConfig(), self.n_runs)
         self.log_interactions = bool(log_interactions)
@@ -273,6 +281,10 @@ class TabularAgent:
         self.q_flat = np.full(self.n_runs * self.n_states * self.n_actions,
                               float(self.config.q_init))
         self._block_buffers: dict | None = None
+
+    def close(self) -> None:
+        """Close the batch of environments (:class:`agents.protocol.Agent`)."""
+        self.env.close()
 
     @property
     def q(self) -> np.ndarray:

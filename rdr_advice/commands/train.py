@@ -197,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
             try:
                 result = agent.train(episodes, progress=progress)
             finally:
-                agent.env.close()
+                agent.close()
     except KeyboardInterrupt as stop:
         partial = getattr(stop, "result", None)  # the episodes that finished before the stop
         if partial is not None and args.out:
