@@ -9,14 +9,20 @@ starts whatever the batch size.
 
 Two implementations:
 
-:class:`FastMountainCar`
-    the numpy :class:`envs.mountain_car.MountainCarVectorEnv` through its fast path
-    (``advance`` / ``restart``, per-car seeds): no observation or info dictionaries per step;
+:class:`FastVectorBatch` (also named ``FastMountainCar``)
+    a registered ``vector_entry_point`` with a fast path (``advance`` / ``restart`` /
+    ``states``, per-sub-env seeds: the numpy mountain car): no observation or info dictionaries
+    per step; frames are drawn from the features by the env's profile;
 :class:`GymBatchEnv`
     any gymnasium environment id, as a ``SyncVectorEnv`` with ``SAME_STEP`` autoreset and one
-    seed per sub-environment (the self-driving car, or mountain car without the fast path).
+    seed per sub-environment (the self-driving car, any gymnasium env, or a fast one without its
+    fast path). An env that publishes no schema is wrapped in
+    :class:`rdr_advice.wrappers.NamedFeatures` with the given ``schema`` (a rule file's) or its
+    profile's.
 
-:func:`make_batch_env` picks the fast one where it can.
+:func:`make_batch_env` picks the fast one where it can. No environment is named here: an id is
+resolved through its profile (:func:`rdr_advice.profiles.profile_for`), which registers the
+project's gymnasium ids.
 """
 
 from __future__ import annotations
@@ -30,9 +36,7 @@ from rdr_advice.errors import ConfigError
 
 from .streams import run_int_seed, run_seed_sequence
 
-__all__ = ["BatchEnv", "FastMountainCar", "GymBatchEnv", "make_batch_env"]
-
-MOUNTAIN_CAR = "rdr_advice/MountainCar-v0"
+__all__ = ["BatchEnv", "FastVectorBatch", "FastMountainCar", "GymBatchEnv", "make_batch_env"]
 
 
 class BatchEnv:
@@ -70,25 +74,26 @@ class BatchEnv:
         """Release the environments."""
 
 
-class FastMountainCar(BatchEnv):
-    """The vectorised mountain car through ``advance``/``restart`` (see the module docstring)."""
+class FastVectorBatch(BatchEnv):
+    """A vector env's fast path through ``advance``/``restart`` (see the module docstring)."""
 
-    constant_reward = -1.0  # mountain car: -1 on every step, the last one included
-
-    def __init__(self, runs: Sequence[int], seed: int, *, max_episode_steps: int | None = None,
-                 purpose: str = "env") -> None:
+    def __init__(self, env_id: str, runs: Sequence[int], seed: int, *,
+                 max_episode_steps: int | None = None, purpose: str = "env") -> None:
         import gymnasium
 
-        import envs  # noqa: F401  (registers the environments)
+        from rdr_advice.profiles import profile_for
 
+        self.profile = profile_for(env_id)  # registers the env's gymnasium id
         kwargs = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
         self.runs = tuple(runs)
         self.n_envs = len(self.runs)
-        self.env = gymnasium.make_vec(MOUNTAIN_CAR, num_envs=self.n_envs,
+        self.env = gymnasium.make_vec(env_id, num_envs=self.n_envs,
                                       vectorization_mode="vector_entry_point", **kwargs)
         self.schema = self.env.schema
+        self.constant_reward = getattr(self.env, "constant_reward", None)
         self._seeds = [run_seed_sequence(seed, r, purpose) for r in self.runs]
-        self._buffers = (np.zeros((self.n_envs, 2)), np.zeros((self.n_envs, 2)))
+        d = len(self.schema.features)
+        self._buffers = (np.zeros((self.n_envs, d)), np.zeros((self.n_envs, d)))
         self._which = 0
         self.raw = self._buffers[0]
 
@@ -114,14 +119,20 @@ class FastMountainCar(BatchEnv):
         return self.raw
 
     def frame(self, run: int = 0):
-        """The valley with run ``run``'s car (also the final state of an episode that just
-        ended, until :meth:`restart`)."""
-        from envs.mountain_car import render_frame
-
-        return render_frame(float(self.raw[run, 0]))
+        """Run ``run``'s state drawn from its features by the env's profile (also the final
+        state of an episode that just ended, until :meth:`restart`); ``None`` for a profile
+        that draws none."""
+        if self.profile.frame is None:
+            return None
+        names = self.schema.names
+        return self.profile.draw({name: float(v) for name, v in zip(names, self.raw[run])})
 
     def close(self):
         self.env.close()
+
+
+#: the name this class had when only the mountain car had a fast path
+FastMountainCar = FastVectorBatch
 
 
 class GymBatchEnv(BatchEnv):
@@ -129,12 +140,22 @@ class GymBatchEnv(BatchEnv):
 
     def __init__(self, env_id: str, runs: Sequence[int], seed: int, *,
                  max_episode_steps: int | None = None, purpose: str = "env",
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, schema=None) -> None:
         import gymnasium
         from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
-        if env_id.startswith("rdr_advice/"):
-            import envs  # noqa: F401
+        from rdr_advice.environments import own_schema
+        from rdr_advice.profiles import profile_for
+
+        profile = profile_for(env_id)  # registers the env's gymnasium id
+        if own_schema(env_id) is None and schema is None:
+            try:
+                schema = profile.feature_schema()  # named features (NamedFeatures) over its space
+            except ConfigError as err:
+                raise ConfigError(f"{env_id} publishes no FeatureSchema and its features cannot be "
+                                  f"named from its observation space: {err}; declare them in a "
+                                  "rule file (env line, then a features block) and give it "
+                                  "(--rules FILE)") from None
 
         kwargs = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
         if render_mode is not None:
@@ -144,10 +165,16 @@ class GymBatchEnv(BatchEnv):
         self.n_envs = len(self.runs)
 
         def make():
-            return gymnasium.make(env_id, **kwargs)
+            env = gymnasium.make(env_id, **kwargs)
+            if schema is None:
+                return env
+            from rdr_advice.wrappers import wrap_for
+
+            return wrap_for(schema, env)
 
         self.env = SyncVectorEnv([make for _ in self.runs], autoreset_mode=AutoresetMode.SAME_STEP)
-        schema = getattr(self.env.envs[0].unwrapped, "schema", None)
+        if schema is None:
+            schema = getattr(self.env.envs[0].unwrapped, "schema", None)
         if schema is None:
             raise ConfigError(f"environment {env_id!r} publishes no FeatureSchema "
                               "(env.unwrapped.schema); tabular agents need one")
@@ -203,22 +230,37 @@ class GymBatchEnv(BatchEnv):
 
 def make_batch_env(env_id: str, runs: Sequence[int] | int, seed: int, *,
                    max_episode_steps: int | None = None, fast: bool = True,
-                   purpose: str = "env", render_mode: str | None = None) -> BatchEnv:
+                   purpose: str = "env", render_mode: str | None = None,
+                   schema=None) -> BatchEnv:
     """A :class:`BatchEnv` for ``env_id`` with one environment per run id in ``runs`` (an int
     ``R`` means runs ``0 .. R-1``); the fast mountain car where available unless ``fast=False``.
     ``purpose`` picks the runs' seed streams (``"env"`` for agents, ``"trainer"`` for the
     trainer's demonstrations). ``render_mode="rgb_array"`` makes :meth:`BatchEnv.frame` draw
-    (the fast mountain car always does); it changes nothing else."""
+    (the fast mountain car always does); it changes nothing else. ``schema`` (a rule file's
+    :class:`~rdr_advice.schema.FeatureSchema`) names the features of an env that publishes none
+    (default: its profile's)."""
     if isinstance(runs, (int, np.integer)) and not isinstance(runs, bool):
         if runs < 1:
             raise ConfigError(f"runs must be positive, got {runs}")
         runs = range(int(runs))
     runs = tuple(int(r) for r in runs)
-    if fast and env_id == MOUNTAIN_CAR:
-        from envs.mountain_car import MountainCarVectorEnv
-
-        if hasattr(MountainCarVectorEnv, "advance"):
-            return FastMountainCar(runs, seed, max_episode_steps=max_episode_steps,
-                                   purpose=purpose)
+    if fast and schema is None and _has_fast_path(env_id):
+        return FastVectorBatch(env_id, runs, seed, max_episode_steps=max_episode_steps,
+                               purpose=purpose)
     return GymBatchEnv(env_id, runs, seed, max_episode_steps=max_episode_steps, purpose=purpose,
-                       render_mode=render_mode)
+                       render_mode=render_mode, schema=schema)
+
+
+def _has_fast_path(env_id: str) -> bool:
+    """Whether ``env_id``'s registered ``vector_entry_point`` has ``advance`` (the fast path)."""
+    import gymnasium
+    from gymnasium.envs.registration import load_env_creator
+
+    from rdr_advice.profiles import profile_for
+
+    profile_for(env_id)  # registers the env's gymnasium id
+    entry = gymnasium.spec(env_id).vector_entry_point
+    if entry is None:
+        return False
+    creator = load_env_creator(entry) if isinstance(entry, str) else entry
+    return hasattr(creator, "advance")

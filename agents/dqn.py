@@ -103,6 +103,8 @@ from rdr_advice.ppr import PPR, PPRConfig
 from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
                               StateUser, User, UserProfile, preset)
 
+from envs import ARENA_ID, ROOM_ID
+
 from .factory import ClusterConfig
 from .networks import ACTIVATIONS, IMAGE_SHAPE, NETWORKS, build_q_network, frames_to_tensor
 from .progress import progress_bar
@@ -116,9 +118,10 @@ __all__ = ["DQNConfig", "DQNAgent", "image_features", "pose_features", "cluster_
            "run_robot", "train_robot", "make_robot_env", "trainer_images", "DEVICES", "LOSSES",
            "EPSILON_SCHEDULES", "REUSE_MODES", "CLUSTER_FEATURES", "resolve_device"]
 
-ROBOT_ENV = "rdr_advice/DomesticRobot-v0"
+#: the robot's room (the world names its ids: :data:`envs.ROOM_ID`)
+ROBOT_ENV = ROOM_ID
 #: the [SEN] code's arena (the robot's machinery with ``world="arena"``, reflex driving)
-ARENA_ENV = "rdr_advice/DomesticRobotArena-v0"
+ARENA_ENV = ARENA_ID
 ROBOT_ENVS = (ROBOT_ENV, ARENA_ENV)
 #: how epsilon falls: linearly over agent steps, or by a factor per finished episode ([SEN])
 EPSILON_SCHEDULES = ("linear", "episode-multiplicative")

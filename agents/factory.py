@@ -45,7 +45,7 @@ from .batch_env import make_batch_env
 from .streams import RunStreams, run_int_seed
 from .tabular import QLearningConfig, TabularAgent, paper_config
 
-__all__ = ["ClusterConfig", "CLUSTER_CONFIGS", "build_tabular_agent", "build_user",
+__all__ = ["ClusterConfig", "cluster_config", "build_tabular_agent", "build_user",
            "trainer_states", "default_knowledge"]
 
 
@@ -79,11 +79,16 @@ class ClusterConfig:
             raise ConfigError(f"radius must be positive, got {self.radius}")
 
 
-#: cluster parameters per environment id
-CLUSTER_CONFIGS: dict[str, ClusterConfig] = {
-    "rdr_advice/MountainCar-v0": ClusterConfig(n_clusters=24, trainer_steps=2000),
-    "rdr_advice/SelfDrivingCar-v0": ClusterConfig(n_clusters=24, trainer_steps=600),
-}
+def cluster_config(env_id: str) -> ClusterConfig:
+    """The :class:`ClusterConfig` of an environment id's profile (its ``cluster_config``;
+    the defaults where it gives none)."""
+    from rdr_advice.profiles import profile_for
+
+    try:
+        return ClusterConfig(**profile_for(env_id).cluster_config)
+    except TypeError as err:
+        raise ConfigError(f"the profile of {env_id!r} gives a cluster_config that ClusterConfig "
+                          f"does not take: {err}") from None
 
 
 def default_knowledge(env_id: str) -> str:
@@ -162,6 +167,19 @@ def trainer_states(env_id: str, runs: Sequence[int], seed: int, *, steps: int,
         env.close()
 
 
+def _declared_schema(env_id: str, rules_path):
+    """The features a rule file declares for an env that publishes none (``env "CartPole-v1"``
+    plus a ``features`` block), or ``None``: the batch env then names its features with them."""
+    if rules_path is None:
+        return None
+    from rdr_advice import load
+    from rdr_advice.environments import published_schema
+
+    if published_schema(env_id) is not None:
+        return None
+    return load(rules_path, env=env_id).schema
+
+
 def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
                         runs: Sequence[int] | int = 1, config: QLearningConfig | None = None,
                         ppr: PPRConfig | None = None, clusters: ClusterConfig | None = None,
@@ -183,8 +201,9 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
         valid = ", ".join(levels_for_env(env_id)) or "none"
         raise ConfigError(f"knowledge level {spec.knowledge!r} is not defined for {env_id} "
                           f"(levels: {valid})")
+    schema = _declared_schema(env_id, rules_path)
     env = make_batch_env(env_id, runs, seed, max_episode_steps=config.max_episode_steps,
-                         render_mode=render_mode)
+                         render_mode=render_mode, schema=schema)
     try:
         schema = env.schema
         advice = spec.advice or "informative"
@@ -203,7 +222,7 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
         elif spec.kind == "rule":
             model = RuleAdvice(R, schema)
         elif spec.kind in ("bpa", "broad"):
-            cfg = clusters if clusters is not None else CLUSTER_CONFIGS.get(env_id, ClusterConfig())
+            cfg = clusters if clusters is not None else cluster_config(env_id)
             if cfg.online:
                 cluster_model = OnlineClusterAdvice(R, n_actions, advice, radius=cfg.radius,
                                                     max_clusters=cfg.max_clusters)
@@ -220,7 +239,7 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
             raise ConfigError(f"the {spec.kind} agent takes informative advice only")
         def greedy_env(ids):
             return make_batch_env(env_id, ids, seed, max_episode_steps=config.max_episode_steps,
-                                  purpose="greedy")
+                                  purpose="greedy", schema=schema)
 
         return TabularAgent(env, seed=seed, config=config, runs=runs, advice_model=model,
                             user=user, ppr=ppr, advice_type=advice,

@@ -42,16 +42,16 @@ same Q-tables, interaction logs and episode lengths from the same uniforms.
 A run stops learning after its ``episodes`` episodes (its Q-table, advice and PPR state freeze)
 while slower runs of the batch finish theirs.
 
-The paper's parameters (:data:`PAPER_CONFIGS`): mountain car alpha 0.25, gamma 0.9, epsilon 0.1,
-20 x 20 bins, Q = 0; self-driving car alpha 0.1, gamma 0.999, epsilon 0.01 (its state space is
-2^8 x 9 = 2,304 states).
+The paper's parameters (:data:`PAPER_CONFIGS`, from the worlds' profiles): mountain car
+alpha 0.25, gamma 0.9, epsilon 0.1, 20 x 20 bins, Q = 0; self-driving car alpha 0.1, gamma
+0.999, epsilon 0.01 (its state space is 2^8 x 9 = 2,304 states).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -124,19 +124,48 @@ class QLearningConfig:
                               f"{self.max_episode_steps!r}")
 
 
-#: the authors' Q-learning parameters per environment id
-PAPER_CONFIGS: dict[str, QLearningConfig] = {
-    "rdr_advice/MountainCar-v0": QLearningConfig(alpha=0.25, gamma=0.9, epsilon=0.1, bins=20),
-    "rdr_advice/SelfDrivingCar-v0": QLearningConfig(alpha=0.1, gamma=0.999, epsilon=0.01),
-}
+class _PaperConfigs(Mapping):
+    """env id -> :class:`QLearningConfig`, over the registered profiles whose learner is
+    tabular (each profile's ``learner_config``)."""
+
+    def __getitem__(self, env_id: str) -> QLearningConfig:
+        if env_id not in self._ids():
+            raise KeyError(env_id)
+        return paper_config(env_id)
+
+    def _ids(self) -> tuple[str, ...]:
+        from rdr_advice.profiles import iter_profiles
+
+        return tuple(p.env_id for p in iter_profiles() if p.learner == "tabular")
+
+    def __iter__(self):
+        return iter(self._ids())
+
+    def __len__(self) -> int:
+        return len(self._ids())
+
+
+#: the authors' Q-learning parameters per environment id, from the worlds' profiles
+PAPER_CONFIGS: Mapping[str, QLearningConfig] = _PaperConfigs()
 
 
 def paper_config(env_id: str) -> QLearningConfig:
-    """The paper's :class:`QLearningConfig` for an environment id (``ConfigError`` if none)."""
-    if env_id not in PAPER_CONFIGS:
-        raise ConfigError(f"no tabular Q-learning parameters for {env_id!r}; tabular agents "
-                          f"run on {', '.join(PAPER_CONFIGS)}")
-    return PAPER_CONFIGS[env_id]
+    """The :class:`QLearningConfig` of an environment id's profile (its ``learner_config``:
+    the paper's parameters for the project's worlds); ``ConfigError`` for an id whose profile
+    learns by another learner or whose options are not Q-learning's."""
+    from rdr_advice.profiles import profile_for
+
+    profile = profile_for(env_id)
+    if profile.learner != "tabular":
+        raise ConfigError(f"no tabular Q-learning parameters for {env_id!r}: its profile's "
+                          f"learner is {profile.learner!r}; tabular agents run on "
+                          f"{', '.join(PAPER_CONFIGS)} and on gymnasium envs with small boxes")
+    try:
+        return QLearningConfig(**profile.learner_config)
+    except TypeError as err:
+        raise ConfigError(f"the profile of {env_id!r} gives learner_config "
+                          f"{dict(profile.learner_config)} that QLearningConfig does not take: "
+                          f"{err}") from None
 
 
 @dataclass

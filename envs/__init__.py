@@ -35,7 +35,7 @@ from rdr_advice.errors import ConfigError, did_you_mean
 
 from ._common import InvalidActionError, ResetNeededError
 
-__all__ = ["ENV_IDS", "ALL_ENV_IDS", "ARENA_ID", "register_envs", "schema_of", "InvalidActionError", "ResetNeededError",
+__all__ = ["ENV_IDS", "ALL_ENV_IDS", "ROOM_ID", "ARENA_ID", "register_envs", "schema_of", "InvalidActionError", "ResetNeededError",
            "frame_of_features"]
 
 _SPECS = {
@@ -56,6 +56,9 @@ _SPECS = {
 
 #: the three worlds (one module each)
 ENV_IDS: tuple[str, ...] = tuple(_SPECS)
+
+#: the domestic robot's room
+ROOM_ID = "rdr_advice/DomesticRobot-v0"
 
 #: the [SEN] code's arena: the domestic robot's machinery with ``world="arena"``
 ARENA_ID = "rdr_advice/DomesticRobotArena-v0"

@@ -156,7 +156,7 @@ from rdr_advice.errors import ConfigError
 
 from rdr_advice.schema import Feature, FeatureSchema
 
-from . import _render
+from . import ARENA_ID, ROOM_ID, _render
 from ._common import Box, check_action, check_render_mode, render_frame_or_window, reset_needed
 
 __all__ = ["DomesticRobotEnv", "RobotPose", "Box", "Circle", "Target", "SquareTarget",
@@ -790,3 +790,29 @@ def _target_reachable(layout, cell: float = 0.1) -> bool:
         if np.array_equal(grown, reached):
             return False
         reached = grown
+
+
+# -- the profiles -----------------------------------------------------------------------------
+
+#: the learner of both worlds: ``agents.dqn``'s robot DQN over the 64 x 64 image
+LEARNER = "robot-dqn"
+
+
+def room_profile():
+    """The :class:`~rdr_advice.profiles.EnvProfile` of the room (:data:`ROOM_ID`): the robot's
+    DQN, no oracle over features (the robot's trainer plans in the world:
+    :mod:`rdr_advice.users.robot_oracle`), no knowledge files, no frame from features, 300
+    steps per episode, and the ``touch`` feature as the collision signal."""
+    from rdr_advice.profiles import EnvProfile
+
+    return EnvProfile(ROOM_ID, schema=SCHEMA, learner=LEARNER, no_frame=NO_FRAME_OF_FEATURES,
+                      max_episode_steps=300, collision="touch")
+
+
+def arena_profile():
+    """The profile of the [SEN] code's arena (:data:`ARENA_ID`): as the room's, but the arena
+    counts its 300 world steps itself (no registry limit)."""
+    from rdr_advice.profiles import EnvProfile
+
+    return EnvProfile(ARENA_ID, schema=SCHEMA, learner=LEARNER, no_frame=NO_FRAME_OF_FEATURES,
+                      max_episode_steps=None, collision="touch")

@@ -99,6 +99,7 @@ cars whose episode ended.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import gymnasium
@@ -315,6 +316,8 @@ class MountainCarVectorEnv(VectorEnv):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30,
                 "autoreset_mode": AutoresetMode.NEXT_STEP}
     schema = SCHEMA
+    #: the reward of every step, the last one included (a batched learner may count it)
+    constant_reward = -1.0
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int = 1000,
                  render_mode: str | None = None, goal_velocity: float = 0.0,
@@ -581,3 +584,38 @@ class MountainCarVectorEnv(VectorEnv):
         if not self._started:
             raise reset_needed("MountainCarVectorEnv")
         return tuple(render_frame(float(x)) for x in self.position)
+
+
+# -- the profile ------------------------------------------------------------------------------
+
+ENV_ID = "rdr_advice/MountainCar-v0"
+_KNOWLEDGE = Path(__file__).resolve().parent / "knowledge"
+
+
+def _oracle(actions: tuple[str, ...]):
+    from rdr_advice.users.oracles import MountainCarDynamics, MountainCarOracle
+
+    if tuple(actions) != ACTIONS:
+        raise ConfigError(f"the mountain car oracle expects the actions {', '.join(ACTIONS)} in "
+                          f"that order, got {list(actions)}")
+    return MountainCarOracle(dynamics=MountainCarDynamics(
+        min_position=MIN_POSITION, max_position=MAX_POSITION, max_speed=MAX_SPEED,
+        goal_position=GOAL_POSITION, force=FORCE, gravity=GRAVITY))
+
+
+def profile():
+    """The :class:`~rdr_advice.profiles.EnvProfile` of :data:`ENV_ID` (entry point of the
+    ``rdr_advice.profiles`` group): tabular Q-learning with the paper's parameters (alpha 0.25,
+    gamma 0.9, epsilon 0.1, 20 bins per feature), k-means on 2,000 trainer states, the
+    value-iteration oracle, the knowledge levels ``full``, ``half``, ``quarter``, ``middle``,
+    frames drawn from the position, 1,000 steps per episode, no collisions."""
+    from rdr_advice.profiles import EnvProfile
+
+    return EnvProfile(
+        ENV_ID, schema=SCHEMA, learner="tabular",
+        learner_config={"alpha": 0.25, "gamma": 0.9, "epsilon": 0.1, "bins": 20},
+        cluster_config={"n_clusters": 24, "trainer_steps": 2000},
+        oracle=_oracle,
+        knowledge={level: _KNOWLEDGE / f"mc-{level}.rdr"
+                   for level in ("full", "half", "quarter", "middle")},
+        frame=frame_of_features, max_episode_steps=1000)

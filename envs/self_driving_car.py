@@ -100,6 +100,7 @@ with numpy) or ``"human"`` (a pygame window).
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import NamedTuple
 
 import gymnasium
@@ -406,3 +407,27 @@ class SelfDrivingCarEnv(gymnasium.Env):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+# -- the profile ------------------------------------------------------------------------------
+
+ENV_ID = "rdr_advice/SelfDrivingCar-v0"
+
+
+def profile():
+    """The :class:`~rdr_advice.profiles.EnvProfile` of :data:`ENV_ID` (entry point of the
+    ``rdr_advice.profiles`` group): tabular Q-learning with the paper's parameters (alpha 0.1,
+    gamma 0.999, epsilon 0.01), k-means on 600 trainer states, the rule oracle of
+    :class:`~rdr_advice.users.oracles.SelfDrivingCarOracle`, the knowledge level ``avoid``, no
+    frame from features, 3,000 steps per episode, and a collision is an episode that ended
+    before its limit."""
+    from rdr_advice.profiles import EARLY_END, EnvProfile
+    from rdr_advice.users.oracles import SelfDrivingCarOracle
+
+    return EnvProfile(
+        ENV_ID, schema=SCHEMA, learner="tabular",
+        learner_config={"alpha": 0.1, "gamma": 0.999, "epsilon": 0.01},
+        cluster_config={"n_clusters": 24, "trainer_steps": 600},
+        oracle=lambda actions: SelfDrivingCarOracle(tuple(actions)),
+        knowledge={"avoid": Path(__file__).resolve().parent / "knowledge" / "sc-avoid.rdr"},
+        no_frame=NO_FRAME_OF_FEATURES, max_episode_steps=3000, collision=EARLY_END)

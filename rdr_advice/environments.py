@@ -1,29 +1,26 @@
 """Resolve an environment id to its :class:`~rdr_advice.schema.FeatureSchema`.
 
-The core never imports the environments statically: an id is looked up in gymnasium's registry,
-and the project's own ids (``rdr_advice/...``) are registered by importing the ``envs`` package
-on first use. The environment is made once per id, its ``unwrapped.schema`` read and cached.
+The core never imports the environments: an id is looked up in the profile registry
+(:func:`rdr_advice.profiles.profile_for`: registered profiles, the ``rdr_advice.profiles`` entry
+points, then gymnasium's registry), and the schema is the one the env publishes: its profile's
+for the project's worlds and for registered profiles, else the env's ``unwrapped.schema``. Any
+gymnasium env without one gets named features from a rule file's ``features`` block or from
+:mod:`rdr_advice.wrappers`. Cached per id.
 """
 
 from __future__ import annotations
 
-import importlib
 from functools import lru_cache
 
-from .errors import RuleError, did_you_mean
+from .errors import RuleError
+from .profiles import ProfileError, profile_for
 from .schema import FeatureSchema
 
-__all__ = ["schema_for_env", "published_schema", "PROJECT_ENV_IDS"]
-
-PROJECT_ENV_IDS = (
-    "rdr_advice/MountainCar-v0",
-    "rdr_advice/SelfDrivingCar-v0",
-    "rdr_advice/DomesticRobot-v0",
-)
+__all__ = ["schema_for_env", "published_schema", "own_schema"]
 
 
 def schema_for_env(env_id: str) -> FeatureSchema:
-    """The schema published by ``gymnasium.make(env_id).unwrapped.schema``.
+    """The schema ``env_id`` publishes (:func:`published_schema`).
 
     Raises :class:`RuleError` when the id is unknown (with a suggestion) or the environment
     publishes no schema.
@@ -38,20 +35,38 @@ def schema_for_env(env_id: str) -> FeatureSchema:
 
 @lru_cache(maxsize=None)
 def published_schema(env_id: str) -> FeatureSchema | None:
-    """The schema ``gymnasium.make(env_id).unwrapped.schema``, or ``None`` when the environment
-    publishes none (any gymnasium env: see :mod:`rdr_advice.wrappers`).
+    """The schema ``env_id`` publishes: its profile's (given by a registered profile or a
+    world's, not a default profile's), else the env's ``unwrapped.schema``, or ``None`` when it publishes none (any gymnasium env: see
+    :mod:`rdr_advice.wrappers`). Looking the id up loads its profile, which registers the
+    project's gymnasium ids.
 
     Raises :class:`RuleError` when the id is unknown (with a suggestion).
     """
     import gymnasium
 
-    if env_id.startswith("rdr_advice/"):
-        importlib.import_module("envs")  # registers the project's environments
-    if env_id not in gymnasium.registry:
-        known = [k for k in gymnasium.registry if k.startswith("rdr_advice/")] or list(PROJECT_ENV_IDS)
-        hint = did_you_mean(env_id, list(gymnasium.registry))
-        extra = f"; did you mean {hint!r}?" if hint else f" (this project's: {', '.join(known)})"
-        raise RuleError(f"unknown environment {env_id!r}{extra}", suggestion=hint)
+    try:
+        profile = profile_for(env_id)
+    except ProfileError as err:
+        if env_id in gymnasium.registry:  # a gymnasium env no default profile fits
+            return _unwrapped_schema(env_id)
+        raise RuleError(str(err), suggestion=err.suggestion) from None
+    if profile.publishes_schema:
+        return profile.feature_schema()
+    return _unwrapped_schema(env_id)
+
+
+@lru_cache(maxsize=None)
+def own_schema(env_id: str) -> FeatureSchema | None:
+    """The schema the env itself carries (``gymnasium.make(env_id).unwrapped.schema``), or
+    ``None``: a profile may publish one for an env that carries none, which is then wrapped in
+    :class:`rdr_advice.wrappers.NamedFeatures` with it."""
+    profile_for(env_id)  # registers the project's gymnasium ids
+    return _unwrapped_schema(env_id)
+
+
+def _unwrapped_schema(env_id: str) -> FeatureSchema | None:
+    import gymnasium
+
     env = gymnasium.make(env_id)
     try:
         schema = getattr(env.unwrapped, "schema", None)

@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     session = Session.open(args.rules, env=args.env,
                            config=SessionConfig(author=args.author))
     env_id = args.env or session.kb.env
-    reset_case = _reset_source(env_id) if env_id else None
+    reset_case = _reset_source(env_id, session.kb.schema) if env_id else None
     session.reset_case = reset_case
     if env_id:  # `frame`: the world's drawing of a state from its features, where it has one
         session.frame_writer = _frame_writer(env_id, args.frames or str(args.rules) + ".frames")
@@ -111,18 +111,25 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _reset_source(env_id: str):
-    """A function ``seed -> case``: the features of a reset state of ``env_id``."""
+def _reset_source(env_id: str, schema=None):
+    """A function ``seed -> case``: the features of a reset state of ``env_id`` (an env that
+    carries no schema is named by ``schema``, the rule file's, or its profile's)."""
     import gymnasium
 
-    if env_id.startswith("rdr_advice/"):
-        import envs  # noqa: F401  (registers the project's environments)
+    from ..environments import own_schema
+    from ..profiles import profile_for
 
+    profile = profile_for(env_id)  # registers the project's gymnasium ids; unknown ids: an error
     holder: dict = {}
 
     def reset(seed: int | None):
         if "env" not in holder:
-            holder["env"] = gymnasium.make(env_id)
+            env = gymnasium.make(env_id)
+            if own_schema(env_id) is None:
+                from ..wrappers import wrap_for
+
+                env = wrap_for(schema if schema is not None else profile.feature_schema(), env)
+            holder["env"] = env
         _, info = holder["env"].reset(seed=seed)
         features = info.get("features")
         if features is None:
@@ -234,11 +241,18 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
                                                                    via="train"))
     pauses = pause_config(args)
     history = history_argument(args.history)
+    from ..profiles import EARLY_END, profile_for
+
+    profile = profile_for(env_id)
     collision = FeatureCollision.for_schema(session.kb.schema)
-    if env_id == "rdr_advice/DomesticRobot-v0":
+    if profile.learner == "robot-dqn":
         from agents.dqn import DQNAgent, RobotConfig, build_robot_agent, make_robot_env
 
         config = RobotConfig(ppr=ppr) if ppr is not None else RobotConfig()
+        if env_id != config.env_id:
+            from dataclasses import replace
+
+            config = replace(config, env_id=env_id)
         env = make_robot_env(config, render_mode="rgb_array")
         built = build_robot_agent(spec, seed=args.seed, config=config, env=env)
         human = HumanUser(session, model=built.advice_model, pauses=pauses, history=history,
@@ -252,10 +266,14 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
         from agents.factory import build_tabular_agent
         from agents.tabular import TabularAgent
 
+        from ..environments import own_schema
+
+        named_by = rules if own_schema(env_id) is None else None  # the file names its features
         built = build_tabular_agent(env_id, spec, seed=args.seed, runs=1, ppr=ppr,
+                                    rules_path=named_by,
                                     render_mode="rgb_array")  # frames: drawn only when asked
         env = built.env
-        if collision is None and env_id == "rdr_advice/SelfDrivingCar-v0":
+        if collision is None and profile.collision == EARLY_END:
             limit = built.config.max_episode_steps or _episode_limit(env_id)
             collision = EarlyEpisodeEnd(limit)  # the car's episodes end on a collision
         human = HumanUser(session, model=built.advice_model, pauses=pauses, history=history,
@@ -330,19 +348,19 @@ def _report_training(args, spec, env_id, rules, result, human, *, stopped: bool)
 
 
 def _episode_limit(env_id: str) -> int:
-    import gymnasium
+    from ..profiles import profile_for
 
-    spec = gymnasium.spec(env_id)
-    return int(spec.max_episode_steps or 10**9)
+    return int(profile_for(env_id).max_episode_steps or 10**9)
 
 
 def _case_frame(env_id: str):
     """A function ``case -> frame``: the world's drawing of a state from its features
-    (:func:`envs.frame_of_features`; a ``ConfigError`` says why a world has none)."""
+    (its profile's :meth:`~rdr_advice.profiles.EnvProfile.draw`; a ``ConfigError`` says why a
+    world has none)."""
     def draw(case):
-        import envs
+        from ..profiles import profile_for
 
-        return envs.frame_of_features(env_id, case)
+        return profile_for(env_id).draw(case)
 
     return draw
 

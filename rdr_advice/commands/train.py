@@ -49,8 +49,8 @@ from ..wording import counted
 
 __all__ = ["add_parser", "run"]
 
-TABULAR_ENVS = ("rdr_advice/MountainCar-v0", "rdr_advice/SelfDrivingCar-v0")
-ROBOT_ENV = "rdr_advice/DomesticRobot-v0"
+#: the learner of the robot's worlds (their profiles' ``learner``): the DQN of :mod:`agents.dqn`
+ROBOT_LEARNER = "robot-dqn"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -100,13 +100,25 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def _check_env(env_id: str) -> None:
-    known = TABULAR_ENVS + (ROBOT_ENV,)
-    if env_id not in known:
-        hint = did_you_mean(env_id, known)
-        extra = f"; did you mean {hint!r}?" if hint else ""
-        raise ConfigError(f"unknown environment {env_id!r} (environments: "
-                          f"{', '.join(known)}){extra}")
+def _check_env(env_id: str):
+    """The profile of ``env_id`` (:func:`rdr_advice.profiles.profile_for`): a ``ConfigError``
+    naming the registered environments for an unknown id, and for a learner this command does
+    not train."""
+    from ..profiles import profile_for
+
+    profile = profile_for(env_id)
+    if profile.learner not in ("tabular", ROBOT_LEARNER):
+        raise ConfigError(f"{env_id}: its profile's learner is {profile.learner!r}; "
+                          "rdr-advice train runs tabular Q-learning (small boxes) and the robot's "
+                          "DQN")
+    return profile
+
+
+def _declares_features(env_id: str) -> bool:
+    """Whether a rule file is needed to name ``env_id``'s features (it publishes no schema)."""
+    from ..environments import published_schema
+
+    return published_schema(env_id) is None
 
 
 def _positive(name: str, value: int) -> int:
@@ -125,7 +137,8 @@ def run(args: argparse.Namespace) -> int:
     from ..agent_names import resolve_agent
     from ..ppr import PPR_SCHEDULES, PPRConfig
 
-    _check_env(args.env)
+    profile = _check_env(args.env)
+    robot = profile.learner == ROBOT_LEARNER
     episodes = _positive("episodes", args.episodes)
     runs = _positive("runs", args.runs)
     if args.seed < 0:
@@ -137,9 +150,10 @@ def run(args: argparse.Namespace) -> int:
         extra = f"; did you mean {hint!r}?" if hint else ""
         raise ConfigError(f"--advice must be informative or evaluative, got {args.advice!r}{extra}")
     spec = resolve_agent(args.agent, args.user, args.advice)
-    if not spec.assisted and (args.rules or accuracy is not None or availability is not None):
-        raise ConfigError("the unassisted agent (uql) takes no --rules, --accuracy or "
-                          "--availability")
+    if not spec.assisted and (accuracy is not None or availability is not None
+                              or (args.rules and not _declares_features(args.env))):
+        raise ConfigError("the unassisted agent (uql) takes no --rules (except to name the "
+                          "features of an env that publishes none), --accuracy or --availability")
     ppr_options = {}
     if args.ppr is not None:
         if args.ppr not in PPR_SCHEDULES:
@@ -168,17 +182,19 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--rules: no such file {args.rules!r}")
     if args.log_states is not None:
         _positive("log-states", args.log_states)
-        if not args.out or args.env == ROBOT_ENV:
+        if not args.out or robot:
             raise ConfigError("--log-states N writes DIR/states.jsonl: it needs --out DIR, and "
-                              "a tabular environment (" + ", ".join(TABULAR_ENVS) + ")")
+                              "an environment whose learner is tabular Q-learning (not "
+                              f"{args.env})")
     recorder = None
 
     progress = args.progress if args.progress is not None else sys.stdout.isatty()
     try:
-        if args.env == ROBOT_ENV:  # the DQN (uql means the unassisted DQN here)
-            from agents.dqn import train_robot  # heavy: torch
+        if robot:  # the DQN (uql means the unassisted DQN here)
+            from agents.dqn import RobotConfig, train_robot  # heavy: torch
 
-            result = train_robot(spec, seed=args.seed, runs=runs, episodes=episodes,
+            world = None if args.env == RobotConfig().env_id else RobotConfig(env_id=args.env)
+            result = train_robot(spec, seed=args.seed, runs=runs, episodes=episodes, config=world,
                                  ppr=ppr, accuracy=accuracy,
                                  availability=availability, rules_path=args.rules,
                                  log_interactions=args.interaction_log, progress=progress,
@@ -229,7 +245,9 @@ def _save_agent(args, spec, result, episodes: int) -> None:
     checkpoints were written by ``train_robot`` already."""
     from agents.saving import save_description, save_q_tables
 
-    kind = "dqn" if args.env == ROBOT_ENV else "q-table"
+    from ..profiles import profile_for
+
+    kind = "dqn" if profile_for(args.env).learner == ROBOT_LEARNER else "q-table"
     if kind == "q-table":
         save_q_tables(args.save_agent, result.q, result.runs)
     save_description(args.save_agent, kind=kind, env=args.env, agent=args.agent,

@@ -7,8 +7,8 @@ only: ``--web-host HOST`` is refused unless ``--web-expose-trainer`` is given to
 reaches the page can run every command of the trainer and write the rule file. A port in use,
 or one outside 0..65535, is an error (exit 2).
 
-This module is the app layer's glue: it names the environments whose frames it can draw from a
-state's features (mountain car) and wires the view to the human user.
+This module is the app layer's glue: it draws a state from its features where the
+environment's profile can (mountain car) and wires the view to the human user.
 """
 
 from __future__ import annotations
@@ -90,10 +90,11 @@ def open_web(config, session, options: WebOptions | None = None):
 
 
 def case_frame_source(env_id: str | None):
-    """A function ``case -> frame`` for the environments whose frame follows from a state's
+    """A function ``case -> frame`` for the environments whose profile draws a state from its
     features (mountain car: the position), or ``None``."""
-    if env_id == "rdr_advice/MountainCar-v0":
-        from envs.mountain_car import render_frame
+    if env_id is None:
+        return None
+    from ..profiles import profile_for
 
-        return lambda case: render_frame(float(case["position"]))
-    return None
+    profile = profile_for(env_id)
+    return profile.draw if profile.frame is not None else None

@@ -16,7 +16,6 @@ pool's workers (at most twice a second each); Ray units count when they finish.
 
 from __future__ import annotations
 
-import importlib
 import math
 import sys
 import time
@@ -30,13 +29,40 @@ from .folder import check_manifest, hold
 from .records import RunRecord, load_run, run_path, save_run
 from .spec import Experiment, experiment, select_agents
 
-__all__ = ["Unit", "ExperimentConfig", "plan_units", "run_experiment", "BACKENDS", "UNIT_RUNNER"]
+__all__ = ["Unit", "ExperimentConfig", "plan_units", "run_experiment", "BACKENDS", "UNIT_RUNNER",
+           "UNIT_RUNNER_GROUP", "register_unit_runner", "unit_runner_names", "execute_unit"]
 
 BACKENDS = ("local", "ray")
-#: the function that trains one unit: ``run_unit(unit, progress=None) -> list[RunRecord]``
-#: (imported lazily, in the worker, so the core never imports the agents or torch);
-#: ``progress``, when given, is called with each increment of the unit's finished run-episodes
-UNIT_RUNNER = "agents.experiments:run_unit"
+#: the entry point group of unit runners, by name (the project's learners register ``default``)
+UNIT_RUNNER_GROUP = "rdr_advice.unit_runners"
+#: the name of the unit runner an :class:`ExperimentConfig` uses unless told otherwise. A unit
+#: runner trains one unit: ``run_unit(unit, progress=None) -> list[RunRecord]``; ``progress``,
+#: when given, is called with each increment of the unit's finished run-episodes. A name is
+#: resolved in the worker (:func:`register_unit_runner`, then the entry point group), so the
+#: core never imports a learner or torch.
+UNIT_RUNNER = "default"
+
+_unit_runners: dict[str, Callable] = {}
+
+
+def register_unit_runner(name: str, runner: Callable) -> None:
+    """Register a unit runner under a name (in this process; a worker started by ``spawn``
+    sees the entry point group only, so pass the callable itself to reach those)."""
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"a unit runner's name must be a non-empty string, got {name!r}")
+    if not callable(runner):
+        raise ConfigError(f"a unit runner must be callable, got {runner!r}")
+    _unit_runners[name] = runner
+
+
+def unit_runner_names() -> tuple[str, ...]:
+    """The names a unit runner can be given by: registered, then by entry point."""
+    from importlib import metadata
+
+    names = list(_unit_runners)
+    names += [ep.name for ep in metadata.entry_points(group=UNIT_RUNNER_GROUP)
+              if ep.name not in names]
+    return tuple(names)
 
 
 @dataclass(frozen=True)
@@ -76,7 +102,7 @@ class ExperimentConfig:
     backend: str = "local"
     chunk: int | None = None
     progress: bool | None = None
-    unit_runner: str = UNIT_RUNNER
+    unit_runner: str | Callable[..., list[RunRecord]] = UNIT_RUNNER
     setup: str | None = None
     greedy_every: int | None = None
 
@@ -131,19 +157,32 @@ def plan_units(exp: Experiment, keys: Sequence[str], runs: int, episodes: int, s
     return units
 
 
-def _resolve_runner(path: str) -> Callable[[Unit], list[RunRecord]]:
-    module_name, _, attr = path.partition(":")
+def _resolve_runner(runner) -> Callable[..., list[RunRecord]]:
+    if callable(runner):
+        return runner
+    if not isinstance(runner, str):
+        raise ConfigError(f"a unit runner is a callable or a registered name, got {runner!r}")
+    if runner in _unit_runners:
+        return _unit_runners[runner]
+    from importlib import metadata
+
+    found = [ep for ep in metadata.entry_points(group=UNIT_RUNNER_GROUP) if ep.name == runner]
+    if not found:
+        raise ConfigError(f"cannot load the unit runner {runner!r}: no unit runner has that name "
+                          f"(registered: {', '.join(unit_runner_names()) or 'none'}); pass a "
+                          "callable or register_unit_runner(name, runner)")
     try:
-        module = importlib.import_module(module_name)
-        return getattr(module, attr)
+        return found[0].load()
     except (ImportError, AttributeError) as err:
-        raise ConfigError(f"cannot load the unit runner {path!r}: {err}") from None
+        raise ConfigError(f"cannot load the unit runner {runner!r} ({found[0].value}): "
+                          f"{err}") from None
 
 
-def execute_unit(unit: Unit, runner_path: str = UNIT_RUNNER,
+def execute_unit(unit: Unit, runner: str | Callable[..., list[RunRecord]] = UNIT_RUNNER,
                  progress: Callable[[int], None] | None = None) -> list[RunRecord]:
-    """Train one unit (in whatever process this is called) and return its records."""
-    runner = _resolve_runner(runner_path)
+    """Train one unit (in whatever process this is called) with ``runner`` (a callable or a
+    registered name) and return its records."""
+    runner = _resolve_runner(runner)
     records = runner(unit) if progress is None else runner(unit, progress=progress)
     got = sorted(r.run for r in records)
     if got != sorted(unit.runs) or any(r.episodes != unit.episodes for r in records):
@@ -171,8 +210,8 @@ class _QueueReporter:
             self._sent_at = now
 
 
-def _execute_reporting(unit: Unit, runner_path: str, queue, unit_index: int) -> list[RunRecord]:
-    return execute_unit(unit, runner_path, _QueueReporter(queue, unit_index))
+def _execute_reporting(unit: Unit, runner, queue, unit_index: int) -> list[RunRecord]:
+    return execute_unit(unit, runner, _QueueReporter(queue, unit_index))
 
 
 def _pending(out: Path, keys: Sequence[str], runs: int, episodes: int, seed: int

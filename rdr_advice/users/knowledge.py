@@ -1,70 +1,82 @@
-"""The knowledge levels of the simulated users and their shipped rule files.
+"""The knowledge levels of the simulated users: rule files that environment profiles publish.
 
-Each level is a rule file in the rule language under ``envs/knowledge/`` (installed with the
-``envs`` package), bound to its environment with ``env "..."``:
-
-==========  ===============================  =================  ==================================
-level       environment                      file               region where it advises
-==========  ===============================  =================  ==================================
-full        ``rdr_advice/MountainCar-v0``    ``mc-full.rdr``    everywhere
-half        ``rdr_advice/MountainCar-v0``    ``mc-half.rdr``    position < -0.53
-quarter     ``rdr_advice/MountainCar-v0``    ``mc-quarter.rdr`` -0.86 < position < -0.53
-middle      ``rdr_advice/MountainCar-v0``    ``mc-middle.rdr``  -0.63 < position < -0.43
-avoid       ``rdr_advice/SelfDrivingCar-v0`` ``sc-avoid.rdr``   an obstacle close on a side
-==========  ===============================  =================  ==================================
-
-The files are found without importing ``envs`` (its location is looked up); loading one resolves
-its ``env`` declaration through gymnasium's registry, which imports that environment's module.
+A profile's ``knowledge`` maps a level name to a rule file in the rule language, bound to its
+environment with ``env "..."`` (:class:`rdr_advice.profiles.EnvProfile`); the first level of a
+profile is its full knowledge. Level names are unique across the registered profiles, so a level
+alone names its file (``load_knowledge("half")``). The project's worlds ship theirs with their
+modules (the mountain car: ``full``, ``half``, ``quarter``, ``middle``; the self-driving car:
+``avoid``).
 """
 
 from __future__ import annotations
 
-import importlib.util
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 from ..errors import ConfigError, did_you_mean
 
 __all__ = ["KNOWLEDGE_LEVELS", "knowledge_path", "load_knowledge", "levels_for_env"]
 
-#: level -> (environment id, file name under envs/knowledge/)
-KNOWLEDGE_LEVELS: dict[str, tuple[str, str]] = {
-    "full": ("rdr_advice/MountainCar-v0", "mc-full.rdr"),
-    "half": ("rdr_advice/MountainCar-v0", "mc-half.rdr"),
-    "quarter": ("rdr_advice/MountainCar-v0", "mc-quarter.rdr"),
-    "middle": ("rdr_advice/MountainCar-v0", "mc-middle.rdr"),
-    "avoid": ("rdr_advice/SelfDrivingCar-v0", "sc-avoid.rdr"),
-}
+
+class _Levels(Mapping):
+    """level -> (environment id, file name), read from the registered profiles on use."""
+
+    def _table(self) -> dict[str, tuple[str, str]]:
+        from ..profiles import iter_profiles
+
+        table: dict[str, tuple[str, str]] = {}
+        for profile in iter_profiles():
+            for level, path in profile.knowledge.items():
+                table.setdefault(level, (profile.env_id, Path(path).name))
+        return table
+
+    def __getitem__(self, level: str) -> tuple[str, str]:
+        return self._table()[level]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._table())
+
+    def __len__(self) -> int:
+        return len(self._table())
+
+
+#: level -> (environment id, file name) over the registered profiles
+KNOWLEDGE_LEVELS: Mapping[str, tuple[str, str]] = _Levels()
 
 
 def levels_for_env(env_id: str) -> tuple[str, ...]:
-    """The knowledge levels defined for an environment id."""
-    return tuple(level for level, (env, _) in KNOWLEDGE_LEVELS.items() if env == env_id)
+    """The knowledge levels of an environment id's profile, the full knowledge first."""
+    from ..profiles import profile_for
 
-
-def _check_level(level: str, env_id: str | None) -> tuple[str, str]:
-    if level not in KNOWLEDGE_LEVELS:
-        hint = did_you_mean(level, KNOWLEDGE_LEVELS)
-        extra = f"; did you mean {hint!r}?" if hint else ""
-        raise ConfigError(f"unknown knowledge level {level!r} (levels: "
-                          f"{', '.join(KNOWLEDGE_LEVELS)}){extra}")
-    env, file = KNOWLEDGE_LEVELS[level]
-    if env_id is not None and env_id != env:
-        valid = levels_for_env(env_id)
-        raise ConfigError(f"knowledge level {level!r} belongs to {env}, not {env_id}; levels for "
-                          f"{env_id}: {', '.join(valid) if valid else 'none'}")
-    return env, file
+    return profile_for(env_id).levels
 
 
 def knowledge_path(level: str, env_id: str | None = None) -> Path:
-    """The shipped rule file of a knowledge level (``ConfigError`` for an unknown level or one
-    of another environment)."""
-    _, file = _check_level(level, env_id)
-    spec = importlib.util.find_spec("envs")
-    if spec is None or not spec.submodule_search_locations:
-        raise ConfigError("the envs package is not installed; it ships the knowledge files")
-    path = Path(list(spec.submodule_search_locations)[0]) / "knowledge" / file
+    """The rule file of a knowledge level (``ConfigError`` for an unknown level, one of another
+    environment, or a file that is missing)."""
+    from ..profiles import iter_profiles, profile_for
+
+    if env_id is not None:
+        profile = profile_for(env_id)
+        if level not in profile.knowledge:
+            levels = KNOWLEDGE_LEVELS
+            if level in levels:
+                valid = profile.levels
+                raise ConfigError(f"knowledge level {level!r} belongs to {levels[level][0]}, not "
+                                  f"{env_id}; levels for {env_id}: "
+                                  f"{', '.join(valid) if valid else 'none'}")
+        path = profile.knowledge_path(level)
+    else:
+        found = next((p.knowledge[level] for p in iter_profiles() if level in p.knowledge), None)
+        if found is None:
+            hint = did_you_mean(level, list(KNOWLEDGE_LEVELS))
+            extra = f"; did you mean {hint!r}?" if hint else ""
+            raise ConfigError(f"unknown knowledge level {level!r} (levels: "
+                              f"{', '.join(KNOWLEDGE_LEVELS)}){extra}")
+        path = found
+    path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"knowledge file {path} is missing from the envs package")
+        raise ConfigError(f"knowledge file {path} of level {level!r} is missing")
     return path
 
 

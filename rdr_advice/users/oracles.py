@@ -62,23 +62,6 @@ class MountainCarDynamics:
         return (x >= self.goal_position) & (v >= self.goal_velocity)
 
 
-def _env_dynamics() -> MountainCarDynamics:
-    """The dynamics of ``envs.mountain_car`` when it publishes its constants, else gymnasium's."""
-    try:
-        from envs import mountain_car as mc  # lazily: the core does not import envs
-    except ImportError:
-        return MountainCarDynamics()
-    names = ("min_position", "max_position", "max_speed", "goal_position", "goal_velocity",
-             "force", "gravity")
-    found = {}
-    for name in names:
-        for spelling in (name.upper(), name):
-            if hasattr(mc, spelling) and isinstance(getattr(mc, spelling), (int, float)):
-                found[name] = float(getattr(mc, spelling))
-                break
-    return MountainCarDynamics(**found)
-
-
 @lru_cache(maxsize=4)
 def mountain_car_policy_table(n_position: int = 181, n_velocity: int = 181,
                               dynamics: MountainCarDynamics | None = None,
@@ -94,7 +77,7 @@ def mountain_car_policy_table(n_position: int = 181, n_velocity: int = 181,
     if n_position < 3 or n_velocity < 3:
         raise ConfigError(f"the value-iteration grid needs at least 3 x 3 nodes, got "
                           f"{n_position} x {n_velocity}")
-    dyn = dynamics if dynamics is not None else _env_dynamics()
+    dyn = dynamics if dynamics is not None else MountainCarDynamics()
     xs = np.linspace(dyn.min_position, dyn.max_position, n_position)
     vs = np.linspace(-dyn.max_speed, dyn.max_speed, n_velocity)
     X, V = np.meshgrid(xs, vs, indexing="ij")
@@ -145,8 +128,10 @@ class MountainCarOracle(Oracle):
     n_actions = 3
     complete = True
 
-    def __init__(self, grid: tuple[int, int] = (181, 181)) -> None:
-        xs, vs, values, actions = mountain_car_policy_table(int(grid[0]), int(grid[1]))
+    def __init__(self, grid: tuple[int, int] = (181, 181),
+                 dynamics: MountainCarDynamics | None = None) -> None:
+        xs, vs, values, actions = mountain_car_policy_table(int(grid[0]), int(grid[1]),
+                                                            dynamics)
         self._x0, self._inv_dx, self._nx = xs[0], 1.0 / (xs[1] - xs[0]), xs.size
         self._v0, self._inv_dv, self._nv = vs[0], 1.0 / (vs[1] - vs[0]), vs.size
         self._flat = actions.ravel()
@@ -250,20 +235,10 @@ class SelfDrivingCarOracle(Oracle):
         return out.astype(np.int64)
 
 
-#: environment id -> a function building its oracle for a schema's action order
-_ORACLES = {
-    "rdr_advice/MountainCar-v0": lambda actions: MountainCarOracle(),
-    "rdr_advice/SelfDrivingCar-v0": lambda actions: SelfDrivingCarOracle(tuple(actions)),
-}
-
-
 def oracle_for_env(env_id: str, actions: tuple[str, ...] | None = None) -> Oracle:
-    """The oracle of an environment id (``ConfigError`` for one that has none here)."""
-    if env_id not in _ORACLES:
-        raise ConfigError(f"no simulated-user oracle for {env_id!r}; oracles exist for "
-                          f"{', '.join(_ORACLES)}")
-    if env_id == "rdr_advice/MountainCar-v0" and actions is not None \
-            and tuple(actions) != ("push_left", "do_nothing", "push_right"):
-        raise ConfigError(f"the mountain car oracle expects the actions push_left, do_nothing, "
-                          f"push_right in that order, got {list(actions)}")
-    return _ORACLES[env_id](actions or SelfDrivingCarOracle.ACTIONS)
+    """The oracle of an environment id, from its profile
+    (:meth:`rdr_advice.profiles.EnvProfile.make_oracle`; ``ConfigError`` for an id whose
+    profile has none)."""
+    from ..profiles import profile_for
+
+    return profile_for(env_id).make_oracle(actions)
