@@ -90,8 +90,6 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import torch
-import torch.nn.functional as F
 
 from rdr_advice.advice import (INFORMATIVE, AdviceModel, KMeansAdvice, NoAdvice,
                                OnlineClusterAdvice, States)
@@ -99,6 +97,7 @@ from rdr_advice.advised import AdvisedStep
 from rdr_advice.agent_names import PRESET_NAMES, AgentSpec, resolve_agent, short_name
 from rdr_advice.checks import is_int, is_number, positive_int
 from rdr_advice.errors import ConfigError, PathError, did_you_mean
+from rdr_advice.extras import require
 from rdr_advice.ppr import PPR, PPRConfig
 from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
                               StateUser, User, UserProfile, preset)
@@ -111,6 +110,9 @@ from .progress import progress_bar
 from .replay import ReplayBatch, ReplayBuffer
 from .streams import RunStreams, run_int_seed, run_seed_sequence
 from .tabular import TrainingResult
+
+torch = require("torch", extra="dqn", purpose="the robot's DQN")
+F = torch.nn.functional
 
 __all__ = ["DQNConfig", "DQNAgent", "image_features", "pose_features", "cluster_vectors",
            "RobotConfig", "ROBOT_ENV", "ARENA_ENV", "ROBOT_ENVS", "ROBOT_KEYS", "ROBOT_CLUSTERS",

@@ -20,11 +20,13 @@ that on the network's device) and returns ``(n, n_actions)`` Q-values.
 from __future__ import annotations
 
 import numpy as np
-import torch
-from torch import nn
 
 from rdr_advice.checks import positive_int
 from rdr_advice.errors import ConfigError, did_you_mean
+from rdr_advice.extras import require
+
+torch = require("torch", extra="dqn", purpose="the robot's DQN")
+nn = torch.nn
 
 __all__ = ["NETWORKS", "ACTIVATIONS", "SenCNN", "NatureCNN", "build_q_network",
            "frames_to_tensor", "IMAGE_SHAPE"]

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from rdr_advice.errors import ConfigError
+from rdr_advice.extras import require
 
 __all__ = [
     "View",
@@ -184,13 +185,7 @@ class HumanWindow:
     def show(self, frame: np.ndarray) -> None:
         if self._screen is None:
             os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
-            try:
-                import pygame
-            except ImportError as exc:  # pragma: no cover - pygame is a dependency
-                from gymnasium.error import DependencyNotInstalled
-
-                raise DependencyNotInstalled(
-                    "render_mode='human' needs pygame: pip install pygame") from exc
+            pygame = require("pygame", extra="window", purpose="render_mode='human'")
             self._pygame = pygame
             pygame.display.init()
             self._screen = pygame.display.set_mode((frame.shape[1], frame.shape[0]))

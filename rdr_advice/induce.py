@@ -72,6 +72,7 @@ import numpy as np
 from .checks import is_int, is_number
 from .conditions import Condition, format_value
 from .errors import ConfigError, RuleError
+from .extras import require
 from .rdr import KnowledgeBase
 from .schema import Feature, FeatureSchema
 from .wording import counted
@@ -484,9 +485,8 @@ class _Box:
 
 
 def _fit(data: _Data, leaves: int, min_share: float, random_state: int):
-    from sklearn.tree import DecisionTreeClassifier
-
-    tree = DecisionTreeClassifier(max_leaf_nodes=leaves, min_weight_fraction_leaf=min_share,
+    tree_module = require("sklearn.tree", extra="clusters", purpose="inducing rules")
+    tree = tree_module.DecisionTreeClassifier(max_leaf_nodes=leaves, min_weight_fraction_leaf=min_share,
                                   random_state=random_state)
     tree.fit(data.x, data.labels, sample_weight=data.weights)
     return tree

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import ConfigError
+from ..extras import require
 from ..checks import positive_int
 from .base import (EVALUATIVE, INFORMATIVE, AdviceModel, Lookup, _check_actions,
                    check_advice_type, count_true)
@@ -148,7 +149,8 @@ class KMeansAdvice(_ClusterAdvice):
 
         Raises :class:`ConfigError` when there are fewer distinct states than clusters.
         """
-        from sklearn.cluster import KMeans  # heavy: imported on first use
+        KMeans = require("sklearn.cluster", extra="clusters",  # heavy: on first use
+                         purpose="clustering states").KMeans
 
         vectors = np.asarray(vectors, dtype=np.float64)
         if vectors.ndim != 2:

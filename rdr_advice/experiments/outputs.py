@@ -65,6 +65,7 @@ import numpy as np
 
 from ..agent_names import AGENT_NAMES
 from ..errors import ConfigError
+from ..extras import require
 from ..store import atomic_write_bytes, atomic_write_text
 from .claims import VERDICTS, evaluate_claims
 from .paper import TABLE5, TABLE6, TABLE7
@@ -355,10 +356,9 @@ def _save(plt, fig, path: Path, tight: bool = True) -> Path:
 
 def _plots(exp: Experiment, summary: dict, records: Mapping[str, Sequence[RunRecord]],
            out: Path) -> list[Path]:
-    import matplotlib
-
+    matplotlib = require("matplotlib", extra="plots", purpose="the experiment's plots")
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = require("matplotlib.pyplot", extra="plots", purpose="the experiment's plots")
 
     agents = summary["agents"]
     runs = _runs_phrase(summary)
