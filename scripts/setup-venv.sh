@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# Create (or reuse) .venv and install the project with its test, ray and sb3 extras, pinned by constraints.txt.
+# Create (or reuse) .venv and install the project with every extra (all) and the test tools,
+# pinned by constraints.txt.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip setuptools wheel
-.venv/bin/python -m pip install --quiet -c constraints.txt -e ".[test,ray,sb3]"
+.venv/bin/python -m pip install --quiet -c constraints.txt -e ".[all,test]"
 # The web view's browser test (tests/test_web.py) drives Debian's chromium through playwright
 # (playwright's own browser download is not used). Installed here when missing and run as root;
 # without it that one test is skipped, saying why.
