@@ -363,3 +363,20 @@ def test_broad_advice_asks_rules_first_then_clusters():
     model.record(np.array([0]), near_cluster, np.array([1]),
                  rules=[HandedRule("position > 0.2", "do_nothing", name="coast")])
     assert model.lookup(right_side).value.tolist() == [1]
+
+
+def test_a_feature_too_narrow_to_scale_normalises_as_a_constant_without_warnings():
+    import warnings
+
+    from rdr_advice.advice import StateEncoder
+    from rdr_advice.schema import Feature, FeatureSchema
+
+    schema = FeatureSchema((Feature("x", "float", 0.0, 5e-324), Feature("y", "float", -1.0, 1.0)),
+                           ("a", "b"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # 1 / 5e-324 overflowed before
+        encoder = StateEncoder(schema)
+        scaled = encoder.normalize(np.array([[5e-324, 0.0], [0.0, 1.0]]))
+    assert np.isfinite(scaled).all()
+    assert scaled[:, 0].tolist() == [0.0, 0.0]  # constant
+    assert scaled[:, 1].tolist() == [0.5, 1.0]

@@ -65,7 +65,10 @@ class StateEncoder:
                 span.append(float(max(len(feat.values) - 1, 0)))
         self.low = np.asarray(low)
         span_arr = np.asarray(span)
-        self._inv_span = np.where(span_arr > 0, 1.0 / np.where(span_arr > 0, span_arr, 1.0), 0.0)
+        with np.errstate(over="ignore"):  # a span too narrow to invert (subnormal)
+            inverse = 1.0 / np.where(span_arr > 0, span_arr, 1.0)
+        # a feature whose range is empty or too narrow to scale counts as constant
+        self._inv_span = np.where((span_arr > 0) & np.isfinite(inverse), inverse, 0.0)
         self._enum_values = {
             j: np.asarray(feat.values, dtype=object)
             for j, feat in enumerate(schema.features) if feat.kind == "enum"
