@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import math
 import os
-import struct
-import zlib
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from rdr_advice import frames
 from rdr_advice.errors import ConfigError
 from rdr_advice.extras import require
 
@@ -156,17 +155,7 @@ def write_png(path: str | Path, frame: np.ndarray) -> None:
     if frame.dtype != np.uint8 or frame.ndim != 3 or frame.shape[2] != 3:
         raise ConfigError(f"write_png expects an (h, w, 3) uint8 frame, got {frame.dtype} "
                          f"{frame.shape}")
-    height, width = frame.shape[:2]
-    raw = b"".join(b"\x00" + frame[row].tobytes() for row in range(height))
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return (struct.pack(">I", len(data)) + tag + data
-                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
-
-    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
-    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-           + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
-    Path(path).write_bytes(png)
+    frames.write_png(path, frame, compression=9)
 
 
 class HumanWindow:

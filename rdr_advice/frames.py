@@ -3,26 +3,31 @@ joined side by side into strips of the last few frames.
 
 Nothing here draws a world: frames come from an environment (its ``rgb_array`` render, or a
 world's drawing of a state from its features) through the front end that knows it; this module
-only cuts, shrinks and joins them, with numpy alone (:func:`rdr_advice.users.human.write_png`
-writes them).
+only cuts, shrinks and joins them, with numpy alone, and writes them as PNG.
 
 * :func:`as_rgb`: any frame as a contiguous ``(h, w, 3)`` ``uint8`` array;
 * :func:`thumbnail`: a frame shrunk (every ``k``-th pixel) to at most a width;
 * :func:`motion_box`: the box around what moved across a few frames;
 * :func:`strip`: frames side by side on a white ground, a gap between them, in one image, cut to
-  what moved (what a collision pause shows of the steps before the crash).
+  what moved (what a collision pause shows of the steps before the crash);
+* :func:`png_bytes` / :func:`write_png`: a frame as an 8-bit RGB PNG (the one PNG writer of the
+  project: zlib and struct, because the image libraries are optional extras; the worlds' own
+  ``rgb_array`` frames are written with it too).
 """
 
 from __future__ import annotations
 
 import math
+import struct
+import zlib
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["as_rgb", "thumbnail", "motion_box", "strip"]
+__all__ = ["as_rgb", "thumbnail", "motion_box", "strip", "png_bytes", "write_png"]
 
 
 def as_rgb(frame: np.ndarray) -> np.ndarray:
@@ -100,3 +105,24 @@ def strip(frames: Sequence[np.ndarray], *, gap: int = 4, crop: bool = True,
         out[:tile.shape[0], column:column + tile.shape[1]] = tile
         column += tile.shape[1] + gap
     return out
+
+
+def png_bytes(frame: np.ndarray, *, compression: int = 6) -> bytes:
+    """An ``(h, w, 3)`` (or ``(h, w)`` grey, see :func:`as_rgb`) frame as the bytes of an 8-bit
+    RGB PNG, the same bytes for the same frame; ``compression`` is zlib's level (0-9)."""
+    frame = as_rgb(frame)
+    height, width = frame.shape[:2]
+    raw = b"".join(b"\x00" + frame[row].tobytes() for row in range(height))
+
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + tag + data
+                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
+
+    return (b"\x89PNG\r\n\x1a\n"
+            + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(raw, compression)) + chunk(b"IEND", b""))
+
+
+def write_png(path: str | Path, frame: np.ndarray, *, compression: int = 6) -> None:
+    """Write :func:`png_bytes` of ``frame`` to ``path``."""
+    Path(path).write_bytes(png_bytes(frame, compression=compression))

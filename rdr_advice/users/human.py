@@ -48,10 +48,8 @@ from __future__ import annotations
 import hashlib
 import json
 import signal
-import struct
 from collections import deque
 import sys
-import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,7 +58,7 @@ import numpy as np
 
 from ..advice.base import INFORMATIVE, HandedRule
 from ..errors import ConfigError
-from ..frames import as_rgb, strip
+from ..frames import png_bytes, strip, write_png
 from ..session import ADVISE, CONTINUE, QUIT, PauseInfo, Session
 from ..session.feedback import TrainingFeedback
 from ..visited import VisitedStates
@@ -606,25 +604,3 @@ def sync_rule_model(model, kb, run: int = 0) -> None:
     """Make run ``run`` of a rule model (a :class:`~rdr_advice.advice.RuleAdvice`, or the rules
     of a broad model) hold a copy of ``kb`` (see ``RuleAdvice.set_knowledge``)."""
     model.set_knowledge(run, kb)
-
-
-def write_png(path: str | Path, frame: np.ndarray) -> None:
-    """Write an ``(h, w, 3)`` (or ``(h, w)`` grey) ``uint8`` frame as an 8-bit PNG."""
-    Path(path).write_bytes(png_bytes(frame))
-
-
-def png_bytes(frame: np.ndarray) -> bytes:
-    """An ``(h, w, 3)`` (or ``(h, w)`` grey) ``uint8`` frame as the bytes of an 8-bit PNG (the
-    web view serves them without a file)."""
-    frame = as_rgb(frame)
-    height, width = frame.shape[:2]
-    raw = b"".join(b"\x00" + frame[row].tobytes() for row in range(height))
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return (struct.pack(">I", len(data)) + tag + data
-                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
-
-    png = (b"\x89PNG\r\n\x1a\n"
-           + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
-           + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
-    return png

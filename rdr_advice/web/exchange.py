@@ -338,7 +338,7 @@ class Exchange:
                 image = self.frame_of_query(self._last_query)
         if image is None:
             return
-        from ..users.human import png_bytes
+        from ..frames import png_bytes
 
         data = png_bytes(image)
         with self._lock:
