@@ -121,7 +121,7 @@ def read_interactions(path: str | os.PathLike, schema: FeatureSchema, *,
             quiet.append(_silence(record, text, schema, other, number))
             quiet_lines.append(number)
     if not rows:
-        which = "" if wanted is None else f" of run(s) {', '.join(map(str, sorted(wanted)))}"
+        which = _of_runs(wanted)
         raise RuleError(f"no interactions{which} in the log: nothing to learn rules from (train "
                         "with an assisted agent and --out, and keep the interaction log)",
                         path=name)
@@ -184,7 +184,7 @@ def read_states(path: str | os.PathLike, schema: FeatureSchema, *,
         kind = record.get("kind")
         kinds[kind if kind in kinds else None] += 1
     if not rows:
-        which = "" if wanted is None else f" of run(s) {', '.join(map(str, sorted(wanted)))}"
+        which = _of_runs(wanted)
         raise RuleError(f"no states{which} in the log: nothing to measure coverage over (train "
                         "with --out DIR --log-states N writes DIR/states.jsonl)", path=name)
     return StateLog(name, tuple(rows), tuple(lines), visited=kinds[VISITED_KIND],
@@ -316,3 +316,11 @@ def _row(record: dict, text: str, schema: FeatureSchema, name: str, number: int)
             at = text.find(json.dumps(advice), _column(text, "advice"))
             raise error(err.message, at + 1 if at >= 0 else 1, err.suggestion) from None
     return case, advice
+
+
+def _of_runs(wanted) -> str:
+    """`` of run 2`` / `` of runs 0, 3`` for the runs a reader kept (``""``: every run)."""
+    if wanted is None:
+        return ""
+    runs = sorted(wanted)
+    return f" of {'run' if len(runs) == 1 else 'runs'} {', '.join(map(str, runs))}"
