@@ -47,27 +47,26 @@ def _condition_constants(cond, out: dict[str, set[float]]) -> bool:
         out.setdefault(cond.name, set()).add(0.0)  # its mask is ``column != 0.0``
         return True
     if isinstance(cond, Comparison):
-        for lit in cond.links():
-            value = lit.value
-            if isinstance(value, FeatureRef):
-                return False
-            number = _as_number(value, cond.codes)
-            if number is None:
-                return False
-            out.setdefault(lit.feature, set()).add(number)
-        return True
+        return all(not isinstance(lit.value, FeatureRef)
+                   and _add_constant(out, lit.feature, lit.value, cond.codes)
+                   for lit in cond.links())
     if isinstance(cond, Membership):
-        for value in cond.values:
-            number = _as_number(value, cond.codes)
-            if number is None:
-                return False
-            out.setdefault(cond.name, set()).add(number)
-        return True
+        return all(_add_constant(out, cond.name, value, cond.codes) for value in cond.values)
     if isinstance(cond, Not):
         return _condition_constants(cond.operand, out)
     if isinstance(cond, (And, Or)):
         return all(_condition_constants(op, out) for op in cond.operands)
     return False
+
+
+def _add_constant(out: dict[str, set[float]], feature: str, value, codes) -> bool:
+    """Add ``value`` (as the number a batch column holds) to ``feature``'s constants in
+    ``out``; ``False`` when it has no such number."""
+    number = _as_number(value, codes)
+    if number is None:
+        return False
+    out.setdefault(feature, set()).add(number)
+    return True
 
 
 _NOT_TABULAR = "not tabular"  # the cached answer of a condition that has no constants
