@@ -16,7 +16,7 @@ from .errors import RuleError
 from .profiles import ProfileError, profile_for
 from .schema import FeatureSchema
 
-__all__ = ["schema_for_env", "published_schema", "own_schema"]
+__all__ = ["schema_for_env", "published_schema", "own_schema", "space_sizes"]
 
 
 def schema_for_env(env_id: str) -> FeatureSchema:
@@ -73,3 +73,28 @@ def _unwrapped_schema(env_id: str) -> FeatureSchema | None:
     finally:
         env.close()
     return schema if isinstance(schema, FeatureSchema) else None
+
+
+@lru_cache(maxsize=None)
+def space_sizes(env_id: str) -> tuple[int | None, int | None]:
+    """``(dims, actions)`` of a gymnasium env: the number of values of its 1-D ``Box`` (or
+    ``Discrete``: 1) observation and of its ``Discrete`` actions, each ``None`` for another
+    kind of space and both ``None`` for an id gymnasium does not know. What a rule file that
+    declares an env's features must match: one feature per value, one action per action."""
+    import gymnasium
+    from gymnasium import spaces
+
+    if env_id not in gymnasium.registry:
+        return None, None
+    env = gymnasium.make(env_id)
+    try:
+        obs, act = env.observation_space, env.action_space
+    finally:
+        env.close()
+    if isinstance(obs, spaces.Discrete):
+        dims = 1
+    elif isinstance(obs, spaces.Box) and len(obs.shape) == 1:
+        dims = int(obs.shape[0])
+    else:
+        dims = None
+    return dims, (int(act.n) if isinstance(act, spaces.Discrete) else None)

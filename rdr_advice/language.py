@@ -697,6 +697,9 @@ def parse(text: str, *, path: str | None = None, env: str | None = None,
             if resolved is not None and resolved != env_schema:
                 builder.error(f"the schema given differs from env {env_for_schema!r}'s", (1, 1))
             resolved = env_schema
+    if file_schema is not None and resolved is None and env_for_schema is not None \
+            and not builder.errors:
+        _check_declared_sizes(builder, env_for_schema, file_schema, feature_block, action_block)
     if file_schema is not None:
         if resolved is not None and resolved != file_schema:
             builder.error("the features/actions declared here differ from "
@@ -952,6 +955,25 @@ def _env_schema(env_id: str, *, declared: bool) -> FeatureSchema | None:
                         "observation's features in order with 'features { ... }' and its "
                         "actions with 'actions { ... }' after the env line")
     return schema
+
+
+def _check_declared_sizes(builder, env_id: str, schema: FeatureSchema, feature_block,
+                          action_block) -> None:
+    """A file's declared features and actions for an env that publishes no schema must be one
+    per observation value and one per action (:func:`rdr_advice.environments.space_sizes`;
+    nothing is checked for an env gymnasium does not know)."""
+    from .environments import space_sizes
+    from .wording import counted
+
+    dims, n_actions = space_sizes(env_id)
+    if dims is not None and dims != len(schema.features):
+        builder.error(f"{counted(len(schema.features), 'feature')} declared for {env_id!r}, whose "
+                      f"observation has {dims} values: declare one feature per value, in "
+                      "observation order", feature_block)
+    if n_actions is not None and n_actions != len(schema.actions):
+        builder.error(f"{counted(len(schema.actions), 'action')} declared for {env_id!r}, which has "
+                      f"{n_actions}: declare one name per action, in the order of its "
+                      "Discrete action space", action_block)
 
 
 def _declares_features(kb) -> bool:

@@ -114,11 +114,26 @@ def test_states_for_the_advice_models_come_from_the_wrapped_observation():
      "space of 2"),
 ], ids=["a feature missing", "an action too many"])
 def test_a_file_that_does_not_fit_the_env_is_refused_where_the_env_is_made(text, message):
-    kb = rdr_advice.loads(text.replace("rule leaning_right: if pole_angle > 0.0 then push_right\n"
-                                       "rule leaning_left: if pole_angle <= 0.0 then push_left\n",
-                                       ""))
+    # unbound (no env line), the file loads; the env it is then used with refuses it
+    kb = rdr_advice.loads(text.replace('env "CartPole-v1"\n', "")
+                          .replace("rule leaning_right: if pole_angle > 0.0 then push_right\n"
+                                   "rule leaning_left: if pole_angle <= 0.0 then push_left\n", ""))
     with pytest.raises(ConfigError, match=re.escape(message)):
         make_env("CartPole-v1", kb)
+
+
+@pytest.mark.parametrize("text, where, message", [
+    (NARROW.replace("  pole_velocity: float in [-0.5, 0.5]\n", ""), "2:1",
+     "3 features declared for 'CartPole-v1', whose observation has 4 values: declare one "
+     "feature per value, in observation order"),
+    (NARROW.replace("actions { push_left, push_right }", "actions { push_left, stay, push_right }"),
+     "8:1", "3 actions declared for 'CartPole-v1', which has 2: declare one name per action"),
+], ids=["a feature missing", "an action too many"])
+def test_a_file_bound_to_an_env_it_does_not_fit_is_refused_where_it_declares(text, where,
+                                                                           message):
+    with pytest.raises(RuleError) as caught:
+        rdr_advice.loads(text, path="cartpole.rdr")
+    assert str(caught.value).startswith(f"cartpole.rdr:{where}: error: {message}")
 
 
 def test_an_unbounded_dimension_without_a_range_is_an_error_naming_the_feature():
