@@ -1,7 +1,10 @@
-"""A DQN for the domestic robot's 64 x 64 image, with the interactive advice of the tabular agents.
+"""A DQN with the interactive advice of the tabular agents: the domestic robot's, and any env's.
 
-:class:`DQNAgent` learns Q-values of the image with a CNN (:mod:`agents.networks`: the small
-[SEN] CNN or the Nature one), an experience replay of uint8 frames (:mod:`agents.replay`), a
+:class:`DQNAgent` learns Q-values of an observation: an image with a CNN (:mod:`agents.networks`:
+the small [SEN] CNN or the Nature one; the robot's 64 x 64 x 3 image, or any ``(H, W, C)``
+uint8 image) or a feature vector with an MLP (``network="mlp"``; the generic learners of
+:mod:`agents.generic_dqn`), an experience replay of uint8 frames or float32 vectors
+(:mod:`agents.replay`), a
 target network copied every ``target_update_every`` steps and an epsilon-greedy policy whose
 epsilon falls linearly from ``epsilon_start`` to ``epsilon_end`` over ``epsilon_decay_steps``
 agent steps (``epsilon_schedule="episode-multiplicative"``: ``epsilon_start`` times
@@ -45,8 +48,11 @@ separate copy of the environment, first reset with the run's ``"greedy"`` seed; 
 random numbers, so the training is the same with or without it.
 
 A *state* as the advice models and users see it (:class:`~rdr_advice.advice.States`, one row):
-``features`` are the environment's ``info["features"]`` (left/right distance, touch: what a
-person is shown and what the interaction log keeps), ``vector`` the image's embedding for the
+``features`` are the environment's ``info["features"]`` (the robot's left/right distance,
+touch; an env wrapped by :class:`~rdr_advice.wrappers.NamedFeatures`, its named features: what a
+person is shown, what rules read and what the interaction log keeps); for a vector observation
+``vector`` is the observation scaled to ``[0, 1]`` where its ranges are finite; for an image
+it is the image's embedding for the
 cluster models (``cluster_features``, see :data:`CLUSTER_FEATURES`): ``"gray"``
 (:func:`image_features`: the grayscale image, mean-pooled ``downsample`` x ``downsample``,
 flattened, in ``[0, 1]``, as [SEN] clustered flattened grayscale images; 4 x 4 blocks wash the
@@ -92,7 +98,7 @@ from pathlib import Path
 import numpy as np
 
 from rdr_advice.advice import (INFORMATIVE, AdviceModel, KMeansAdvice, NoAdvice,
-                               OnlineClusterAdvice, States)
+                               OnlineClusterAdvice, RuleAdvice, States)
 from rdr_advice.advised import AdvisedStep
 from rdr_advice.agent_names import PRESET_NAMES, AgentSpec, resolve_agent, short_name
 from rdr_advice.checks import is_int, is_number, positive_int
@@ -105,7 +111,8 @@ from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
 from envs import ARENA_ID, ROOM_ID
 
 from .factory import ClusterConfig
-from .networks import ACTIVATIONS, IMAGE_SHAPE, NETWORKS, build_q_network, frames_to_tensor
+from .networks import (ACTIVATIONS, IMAGE_SHAPE, NETWORKS, VECTOR_NETWORKS, build_q_network,
+                       frames_to_tensor, unit_scale, vectors_to_tensor)
 from .progress import progress_bar
 from .replay import ReplayBatch, ReplayBuffer
 from .streams import RunStreams, run_int_seed, run_seed_sequence
@@ -118,7 +125,7 @@ __all__ = ["DQNConfig", "DQNAgent", "image_features", "pose_features", "cluster_
            "RobotConfig", "ROBOT_ENV", "ARENA_ENV", "ROBOT_ENVS", "ROBOT_KEYS", "ROBOT_CLUSTERS",
            "ROBOT_SETUPS", "PAPER_ROBOT", "robot_setup", "robot_spec", "build_robot_agent",
            "run_robot", "train_robot", "make_robot_env", "trainer_images", "DEVICES", "LOSSES",
-           "EPSILON_SCHEDULES", "REUSE_MODES", "CLUSTER_FEATURES", "resolve_device"]
+           "EPSILON_SCHEDULES", "REUSE_MODES", "CLUSTER_FEATURES", "resolve_device", "RunAfterRun"]
 
 #: the robot's room (the world names its ids: :data:`envs.ROOM_ID`)
 ROBOT_ENV = ROOM_ID
@@ -144,7 +151,8 @@ class DQNConfig:
     """Parameters of the DQN (see the module docstring); keyword arguments, all validated."""
 
     network: str = "sen"
-    """The Q-network: ``"sen"`` ([SEN]'s small CNN) or ``"nature"`` (Mnih et al. 2015)."""
+    """The Q-network (:mod:`agents.networks`): for images ``"sen"`` ([SEN]'s small CNN) or
+    ``"nature"`` (Mnih et al. 2015), for feature vectors ``"mlp"``."""
     activation: str = "relu"
     """Hidden-layer activation: ``"relu"``, or ``"linear"`` as in the [SEN] code."""
     gamma: float = 0.99
@@ -192,11 +200,12 @@ class DQNConfig:
     processes (docs/dqn.md has the measurements)."""
 
     def __post_init__(self) -> None:
-        if self.network not in NETWORKS:
-            hint = did_you_mean(str(self.network), NETWORKS)
+        known = (*NETWORKS, *VECTOR_NETWORKS)
+        if self.network not in known:
+            hint = did_you_mean(str(self.network), known)
             extra = f"; did you mean {hint!r}?" if hint else ""
             raise ConfigError(f"unknown network {self.network!r} (networks: "
-                              f"{', '.join(NETWORKS)}){extra}")
+                              f"{', '.join(known)}){extra}")
         if self.activation not in ACTIVATIONS:
             raise ConfigError(f"activation must be one of {', '.join(ACTIVATIONS)}, got "
                               f"{self.activation!r}")
@@ -336,12 +345,20 @@ def cluster_vectors(frames: np.ndarray, kind: str = "gray", downsample: int = 4)
 class DQNAgent:
     """One DQN learner on one environment, with an optional advice model, user and PPR.
 
-    ``env``: a gymnasium environment with ``(64, 64, 3)`` uint8 observations, ``Discrete``
-    actions and ``info["features"]`` (the domestic robot); its schema's action names name the
-    actions. ``seed`` and ``run`` select the random streams (see the module docstring).
-    ``advice_model``: ``None`` (non-persistent or unassisted: a :class:`NoAdvice`) or a
-    one-run model that reads ``states.vector`` (k-means or online clusters). ``user``: ``None``
-    for the unassisted DQN, else an informative user. ``ppr``: the reuse schedule (default psi
+    ``env``: a gymnasium environment with ``Discrete`` actions and observations that are
+    either uint8 images ``(H, W, C)`` (the domestic robot's ``(64, 64, 3)``; an image network
+    of :data:`~agents.networks.NETWORKS`) or vectors ``(d,)`` (e.g. an env wrapped by
+    :class:`rdr_advice.wrappers.NamedFeatures`; the ``"mlp"`` network, its input scaled by the
+    observation space's finite ranges); ``config.network`` must fit them. Its
+    ``info["features"]`` (where it gives them) are the named features the advice models and
+    users read, and its schema's action names (``env.unwrapped.schema`` or a wrapper's
+    ``schema``) name the actions. ``seed`` and ``run`` select the random streams (see the
+    module docstring). ``advice_model``: ``None`` (non-persistent or unassisted: a
+    :class:`NoAdvice`), a one-run model that reads ``states.vector`` (k-means or online
+    clusters: an image's :func:`cluster_vectors`, a vector scaled to ``[0, 1]`` where its
+    ranges are finite), or a one-run :class:`~rdr_advice.advice.RuleAdvice` (reads the named
+    features; its user hands over rules). ``user``: ``None`` for the unassisted DQN, else an
+    informative user (one that hands over rules only with a ``RuleAdvice``). ``ppr``: the reuse schedule (default psi
     0.8, -0.05 per episode). ``image_downsample``: the block size of :func:`image_features`.
     ``log_interactions``: keep one record per interaction in the result's log.
     ``reuse``: ``"before-policy"`` (stored advice, with PPR, before epsilon-greedy) or
@@ -368,11 +385,30 @@ class DQNAgent:
         self.env = env
         self.seed = seed
         self.run = int(run)
-        shape = tuple(env.observation_space.shape)
-        if shape != IMAGE_SHAPE:
-            raise ConfigError(f"the DQN takes {IMAGE_SHAPE} images; the environment's "
-                              f"observations are {shape}")
-        schema = getattr(env.unwrapped, "schema", None)
+        space = env.observation_space
+        shape = tuple(space.shape or ())
+        #: whether observations are images (uint8 ``(H, W, C)``) rather than vectors ``(d,)``
+        self.images = len(shape) == 3 and np.dtype(space.dtype) == np.uint8
+        if not self.images and len(shape) != 1:
+            raise ConfigError(f"the DQN takes uint8 (height, width, channels) images or 1-D "
+                              f"vectors; the environment's observations are {shape} of "
+                              f"{space.dtype} (flatten them: gymnasium.wrappers."
+                              "FlattenObservation)")
+        if self.images != (cfg.network in NETWORKS):
+            kind, fits = (("images", NETWORKS) if self.images else ("vectors", VECTOR_NETWORKS))
+            raise ConfigError(f"network {cfg.network!r} does not take the environment's "
+                              f"observations ({kind} of shape {shape}); {kind} take "
+                              f"{', '.join(fits)}")
+        self.obs_shape = shape
+        self._obs_dtype = np.uint8 if self.images else np.float32
+        self._to_tensor = frames_to_tensor if self.images else vectors_to_tensor
+        low = high = None
+        if not self.images:
+            low, high = np.asarray(space.low), np.asarray(space.high)
+            self._vector_scale = unit_scale(low, high)
+        from rdr_advice.wrappers import schema_of
+
+        schema = schema_of(env)
         self.action_names = tuple(schema.actions) if schema is not None else tuple(
             str(a) for a in range(env.action_space.n))
         self.n_actions = int(env.action_space.n)
@@ -386,9 +422,9 @@ class DQNAgent:
         if user is not None and user.advice_type != INFORMATIVE:
             raise ConfigError(f"the DQN takes informative advice only; the user gives "
                               f"{user.advice_type} advice")
-        if user is not None and user.gives_rules:
-            raise ConfigError("the DQN's advice models keep single-state advice; this user "
-                              "hands over rules")
+        if user is not None and user.gives_rules and not isinstance(advice_model, RuleAdvice):
+            raise ConfigError("this DQN's advice model keeps single-state advice; a user who "
+                              "hands over rules needs a RuleAdvice model (the rule agent)")
         if reuse not in REUSE_MODES:
             raise ConfigError(f"reuse must be one of {', '.join(REUSE_MODES)}, got {reuse!r}")
         if not isinstance(store_true_action, bool):
@@ -413,8 +449,9 @@ class DQNAgent:
         self.store_true_action = store_true_action
         self.image_downsample = int(image_downsample)
         self.cluster_features = cluster_features
-        cluster_vectors(np.zeros((1, *IMAGE_SHAPE), dtype=np.uint8), cluster_features,
-                        self.image_downsample)
+        if self.images:
+            cluster_vectors(np.zeros((1, *shape), dtype=np.uint8), cluster_features,
+                            self.image_downsample)
         self.log_interactions = bool(log_interactions)
         self.greedy_env = greedy_env
         self._greedy: object | None = None   # the greedy evaluation's environment, made once
@@ -427,8 +464,10 @@ class DQNAgent:
         torch_seed = int(torch_seq.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
         with torch.random.fork_rng(devices=[]):  # the global generator is left untouched
             torch.manual_seed(torch_seed)
-            self.online = build_q_network(cfg.network, self.n_actions, cfg.activation)
-            self.target = build_q_network(cfg.network, self.n_actions, cfg.activation)
+            self.online = build_q_network(cfg.network, self.n_actions, cfg.activation,
+                                          input_shape=shape, low=low, high=high)
+            self.target = build_q_network(cfg.network, self.n_actions, cfg.activation,
+                                          input_shape=shape, low=low, high=high)
         self.target.load_state_dict(self.online.state_dict())
         # channels-last weights match the frames' layout (frames_to_tensor permutes without a
         # copy), which oneDNN and cuDNN convolve fastest
@@ -436,7 +475,8 @@ class DQNAgent:
         self.target.to(self.device, memory_format=torch.channels_last)
         self.target.requires_grad_(False)
         self.optimizer = torch.optim.Adam(self.online.parameters(), lr=cfg.learning_rate)
-        self.replay = ReplayBuffer(cfg.buffer_size, IMAGE_SHAPE, np.random.default_rng(replay_seq))
+        self.replay = ReplayBuffer(cfg.buffer_size, shape, np.random.default_rng(replay_seq),
+                                   dtype=self._obs_dtype)
         self._user_width = user.uniforms_per_step if user is not None else 0
         self.streams = RunStreams(seed, 3 + self._user_width, runs=[self.run], block=1024,
                                   purpose="agent")
@@ -448,15 +488,15 @@ class DQNAgent:
 
     # -- acting --------------------------------------------------------------------------
     def q_values(self, frames: np.ndarray) -> np.ndarray:
-        """``(n, n_actions)`` Q-values of ``(n, 64, 64, 3)`` uint8 frames (no gradients)."""
+        """``(n, n_actions)`` Q-values of ``(n, *obs_shape)`` observations (no gradients)."""
         with torch.inference_mode():
-            return self.online(frames_to_tensor(np.asarray(frames, dtype=np.uint8),
-                                                self.device)).float().cpu().numpy()
+            return self.online(self._to_tensor(np.asarray(frames, dtype=self._obs_dtype),
+                                               self.device)).float().cpu().numpy()
 
     def greedy_action(self, frame: np.ndarray) -> int:
-        """The action of the highest Q-value for one ``(64, 64, 3)`` frame (first on ties)."""
+        """The action of the highest Q-value for one observation (first on ties)."""
         with torch.inference_mode():
-            q = self.online(frames_to_tensor(frame[None], self.device))
+            q = self.online(self._to_tensor(frame[None], self.device))
             return int(q.argmax(dim=1)[0])
 
     def epsilon(self) -> float:
@@ -466,13 +506,13 @@ class DQNAgent:
     # -- learning ------------------------------------------------------------------------
     def batch_tensors(self, batch: ReplayBatch):
         """A sampled batch as device tensors ``(obs, action, reward, terminated, next_obs)``:
-        the frames converted once to floats in ``[0, 1]``."""
-        dev = self.device
-        return (frames_to_tensor(batch.obs, dev),
+        the frames converted once to floats (images in ``[0, 1]``)."""
+        dev, to_tensor = self.device, self._to_tensor
+        return (to_tensor(batch.obs, dev),
                 torch.from_numpy(batch.action).to(dev, non_blocking=True),
                 torch.from_numpy(batch.reward).to(dev, non_blocking=True),
                 torch.from_numpy(batch.terminated).to(dev, non_blocking=True),
-                frames_to_tensor(batch.next_obs, dev))
+                to_tensor(batch.next_obs, dev))
 
     def learn(self, obs: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
               terminated: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
@@ -510,9 +550,15 @@ class DQNAgent:
         feats = info.get("features") if isinstance(info, dict) else None
         columns = ({name: np.array([value]) for name, value in feats.items()}
                    if feats else None)
-        return States(1, features=columns,
-                      vector=cluster_vectors(frame[None], self.cluster_features,
-                                             self.image_downsample) if vector else None)
+        return States(1, features=columns, vector=self._vector(frame) if vector else None)
+
+    def _vector(self, obs: np.ndarray) -> np.ndarray:
+        """The cluster models' ``(1, d)`` view of one observation: an image's
+        :func:`cluster_vectors`, a vector scaled to ``[0, 1]`` where its ranges are finite."""
+        if self.images:
+            return cluster_vectors(obs[None], self.cluster_features, self.image_downsample)
+        offset, scale = self._vector_scale
+        return ((np.asarray(obs, dtype=np.float64) - offset) * scale)[None]
 
     def _advised_action(self, advisor: AdvisedStep, obs, info, u: np.ndarray, eps: float,
                         random_branch: bool) -> tuple[int, bool, bool, float]:
@@ -1080,13 +1126,7 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
     if rules_path is not None:
         raise ConfigError("--rules does not apply to the domestic robot: its user is the "
                           "planner on the known map")
-    if is_int(runs):
-        if runs < 1:
-            raise ConfigError(f"runs must be a positive int, got {runs}")
-        runs = tuple(range(int(runs)))
-    runs = tuple(int(r) for r in runs)
-    if not runs:
-        raise ConfigError("train_robot needs at least one run")
+    runs = _run_ids(runs)
     config = _robot_config(config)
     overrides = {}
     if ppr is not None:
@@ -1097,28 +1137,89 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
         overrides["availability"] = availability
     if overrides:
         config = replace(config, **overrides)
-    parts = []
-    try:
-        for run in runs:
-            agent = build_robot_agent(key, seed=seed, run=run, config=config,
-                                      log_interactions=log_interactions)
-            try:
-                parts.append(agent.train(episodes, progress=progress,
-                                         greedy_every=greedy_every))
-                if save_dir is not None:
-                    from .saving import dqn_checkpoint
 
-                    agent.save(dqn_checkpoint(save_dir, run))
-            finally:
-                agent.close()
-    except KeyboardInterrupt as stop:
-        # the finished runs and the interrupted run's finished episodes, as one result
-        partial = getattr(stop, "result", None)
-        done = parts + ([partial] if partial is not None else [])
-        stop.result = (_gather_runs(runs[:len(done)], done, episodes, log_interactions)
-                       if done else None)
-        raise
-    return _gather_runs(runs, parts, episodes, log_interactions)
+    def make(run: int) -> DQNAgent:
+        return build_robot_agent(key, seed=seed, run=run, config=config,
+                                 log_interactions=log_interactions)
+
+    return RunAfterRun(make, runs, log_interactions=log_interactions,
+                       save_dir=save_dir).train(episodes, progress=progress,
+                                                greedy_every=greedy_every)
+
+
+def _run_ids(runs) -> tuple[int, ...]:
+    """``runs`` (R, or the run ids) as a tuple of run ids."""
+    if is_int(runs):
+        if runs < 1:
+            raise ConfigError(f"runs must be a positive int, got {runs}")
+        return tuple(range(int(runs)))
+    out = tuple(int(r) for r in runs)
+    if not out:
+        raise ConfigError("training needs at least one run")
+    return out
+
+
+class RunAfterRun:
+    """Runs of one-run :class:`DQNAgent` s trained one after the other, as one learner of the
+    :class:`~agents.protocol.Agent` protocol: :meth:`train` builds each run's agent with
+    ``make(run)``, trains it, saves its checkpoint to ``save_dir/run-R.pt``
+    (:func:`agents.saving.dqn_checkpoint`) when ``save_dir`` is given, closes it, and gathers
+    the runs into one :class:`~agents.tabular.TrainingResult` (rows in run order; see
+    :func:`_gather_runs`). ``eager``: build run ``runs[0]``'s agent at once (so that a bad
+    configuration is refused when the learner is built, not when it trains).
+
+    Only one run's agent (and replay) lives at a time, so :meth:`train` runs once: a second
+    call is a :class:`ConfigError`. A ``KeyboardInterrupt`` leaves with the finished runs and
+    the interrupted run's finished episodes as its ``result``."""
+
+    def __init__(self, make, runs, *, log_interactions: bool = False, save_dir=None,
+                 eager: bool = False) -> None:
+        if not callable(make):
+            raise ConfigError(f"make must be a function of a run id, got {make!r}")
+        self.make = make
+        self.runs = _run_ids(runs)
+        self.log_interactions = bool(log_interactions)
+        self.save_dir = save_dir
+        self._trained = False
+        self._first: DQNAgent | None = None
+        if eager:
+            self._first = make(self.runs[0])
+
+    def train(self, episodes: int, *, progress=False,
+              greedy_every: int | None = None) -> TrainingResult:
+        """Train every run for ``episodes`` episodes (``progress`` and ``greedy_every`` as for
+        :meth:`DQNAgent.train`, per run) and return their gathered result."""
+        if self._trained:
+            raise ConfigError("these runs were trained already: build the learner again to "
+                              "train more runs")
+        self._trained = True
+        runs, parts = self.runs, []
+        try:
+            for run in runs:
+                agent, self._first = self._first or self.make(run), None
+                try:
+                    parts.append(agent.train(episodes, progress=progress,
+                                             greedy_every=greedy_every))
+                    if self.save_dir is not None:
+                        from .saving import dqn_checkpoint
+
+                        agent.save(dqn_checkpoint(self.save_dir, run))
+                finally:
+                    agent.close()
+        except KeyboardInterrupt as stop:
+            # the finished runs and the interrupted run's finished episodes, as one result
+            partial = getattr(stop, "result", None)
+            done = parts + ([partial] if partial is not None else [])
+            stop.result = (_gather_runs(runs[:len(done)], done, episodes,
+                                        self.log_interactions) if done else None)
+            raise
+        return _gather_runs(runs, parts, episodes, self.log_interactions)
+
+    def close(self) -> None:
+        """Close a first run's agent that never trained (each trained run closes its own)."""
+        if self._first is not None:
+            self._first.close()
+            self._first = None
 
 
 def _gather_runs(runs, parts, episodes: int, log_interactions: bool) -> TrainingResult:

@@ -1,4 +1,20 @@
-"""Build a tabular agent from an :class:`~rdr_advice.agent_names.AgentSpec`.
+"""Build an agent from an :class:`~rdr_advice.agent_names.AgentSpec`.
+
+:func:`build_agent` is the one entry point for any environment: it picks the learner of the
+env's profile (:attr:`~rdr_advice.profiles.EnvProfile.learner`, or ``learner=``), checks that it
+fits the observation (:func:`check_learner`) and returns an :class:`~agents.protocol.Agent`:
+
+===========  ==============================================================================
+learner      what is built
+===========  ==============================================================================
+tabular      :func:`build_tabular_agent`: batched Q-learning over bins (below)
+dqn-mlp      :func:`agents.generic_dqn.build_generic_dqn`: a DQN per run on the named features
+             (an MLP), the runs trained one after the other
+dqn-cnn      the same with a CNN on the images (uql only, unless the env names its features)
+===========  ==============================================================================
+
+A world's own learner (the robot's ``"robot-dqn"``) is built by the world's builder
+(:func:`agents.dqn.train_robot`), not here.
 
 :func:`build_tabular_agent` wires the pieces the way the papers ran them:
 
@@ -36,7 +52,7 @@ import numpy as np
 from rdr_advice.advice import (EVALUATIVE, BroadAdvice, KMeansAdvice, OnlineClusterAdvice,
                                RuleAdvice, StateEncoder, States, StateTable)
 from rdr_advice.agent_names import PRESET_NAMES, AgentSpec
-from rdr_advice.errors import ConfigError
+from rdr_advice.errors import ConfigError, did_you_mean
 from rdr_advice.ppr import PPRConfig
 from rdr_advice.users import (KnowledgeOracle, RulesThenStates, RuleUser, StateUser, UserProfile,
                               levels_for_env, load_knowledge, oracle_for_env, preset)
@@ -46,7 +62,8 @@ from .streams import RunStreams, run_int_seed
 from .tabular import QLearningConfig, TabularAgent, paper_config
 
 __all__ = ["ClusterConfig", "cluster_config", "build_tabular_agent", "build_user",
-           "trainer_states", "default_knowledge"]
+           "trainer_states", "default_knowledge", "build_agent", "observation_kind",
+           "check_learner"]
 
 
 @dataclass(frozen=True)
@@ -95,7 +112,8 @@ def default_knowledge(env_id: str) -> str:
     """The full knowledge level of an environment (``full`` or ``avoid``)."""
     levels = levels_for_env(env_id)
     if not levels:
-        raise ConfigError(f"no knowledge levels for {env_id!r}")
+        raise ConfigError(f"no knowledge levels for {env_id!r}: give the users' knowledge "
+                          "as a rule file (--rules FILE, rules_path=)")
     return levels[0]
 
 
@@ -247,3 +265,99 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
     except BaseException:
         env.close()
         raise
+
+
+def observation_kind(env_id: str) -> tuple[str, tuple[int, ...]]:
+    """``("image", shape)`` for an ``(h, w, c)`` observation of ``env_id``, ``("vector",
+    shape)`` for a 1-D ``Box`` or a ``Discrete`` one (shape ``(1,)``), ``("other", shape)``
+    otherwise; reads the spaces of one ``gymnasium.make(env_id)``."""
+    import gymnasium
+
+    from rdr_advice.profiles import profile_for
+
+    profile_for(env_id)  # registers the env's gymnasium id
+    env = gymnasium.make(env_id)
+    try:
+        space = env.observation_space
+    finally:
+        env.close()
+    if isinstance(space, gymnasium.spaces.Discrete):
+        return "vector", (1,)
+    shape = tuple(int(d) for d in (getattr(space, "shape", None) or ()))
+    if isinstance(space, gymnasium.spaces.Box) and len(shape) in (1, 3):
+        return ("vector" if len(shape) == 1 else "image"), shape
+    return "other", shape
+
+
+def check_learner(env_id: str, learner: str, *, chosen: bool = False) -> None:
+    """Refuse (:class:`ConfigError`) a generic ``learner`` that does not fit ``env_id``'s
+    observation: tabular Q-learning and ``dqn-mlp`` take vectors, ``dqn-cnn`` images; a learner
+    ``chosen`` over the profile's (``learner=``, ``--learner``) tabular takes at most
+    :data:`~rdr_advice.profiles.TABULAR_MAX_DIMS` dims (bins over more would not fit in
+    memory)."""
+    from rdr_advice.profiles import LEARNERS, TABULAR_MAX_DIMS
+
+    if learner not in LEARNERS:
+        hint = did_you_mean(str(learner), LEARNERS)
+        extra = f"; did you mean {hint!r}?" if hint else ""
+        raise ConfigError(f"unknown learner {learner!r} (learners: {', '.join(LEARNERS)})"
+                          f"{extra}")
+    kind, shape = observation_kind(env_id)
+    fits = {"image": "dqn-cnn", "vector": "dqn-mlp"}.get(kind)
+    if kind == "other":
+        raise ConfigError(f"{env_id}: its observations of shape {shape} are neither a vector "
+                          "nor an image; flatten them (gymnasium.wrappers.FlattenObservation)")
+    if learner == "dqn-cnn" and kind != "image":
+        raise ConfigError(f"learner dqn-cnn takes images; {env_id}'s observations are vectors "
+                          f"of shape {shape}: use dqn-mlp or tabular")
+    if learner in ("tabular", "dqn-mlp") and kind == "image":
+        what = "tabular Q-learning over bins" if learner == "tabular" else "learner dqn-mlp"
+        raise ConfigError(f"{what} takes a vector of features; {env_id}'s observations are "
+                          f"images of shape {shape}: use {fits}")
+    if learner == "tabular" and chosen and shape[0] > TABULAR_MAX_DIMS:
+        raise ConfigError(f"tabular Q-learning over bins takes at most {TABULAR_MAX_DIMS} "
+                          f"dims (a table of bins ** dims cells); {env_id}'s observations have "
+                          f"{shape[0]}: use {fits}")
+
+
+def build_agent(env_id: str, spec: AgentSpec, *, seed: int, runs: Sequence[int] | int = 1,
+                ppr: PPRConfig | None = None, rules_path=None, accuracy: float | None = None,
+                availability: float | None = None, log_interactions: bool = False,
+                learner: str | None = None, config=None, save_dir=None):
+    """An :class:`~agents.protocol.Agent` of ``spec`` on ``env_id`` (see the module
+    docstring): ``train(episodes, *, progress=False, greedy_every=None) -> TrainingResult``
+    and ``close()``.
+
+    ``learner``: ``"tabular"``, ``"dqn-mlp"`` or ``"dqn-cnn"`` instead of the profile's
+    (:class:`ConfigError` when it does not fit the observation, see :func:`check_learner`).
+    ``runs``: R or the run ids (tabular: trained together; DQN: one after the other).
+    ``config``: the learner's configuration (a ``QLearningConfig``; for the DQN a
+    ``DQNConfig`` or a mapping of its fields over :data:`agents.generic_dqn.GENERIC_DQN` and
+    the profile's ``learner_config``). ``rules_path``: the users' knowledge (a rule file; it
+    also names the features of an env that publishes none). ``save_dir``: DQN learners save
+    each run's checkpoint there (``run-R.pt``); a tabular result holds its Q-tables
+    (:func:`agents.saving.save_q_tables`), so it takes none. The other arguments are those of
+    :func:`build_tabular_agent`."""
+    from rdr_advice.profiles import LEARNERS, profile_for
+
+    profile = profile_for(env_id)
+    chosen = learner is not None and learner != profile.learner
+    learner = profile.learner if learner is None else learner
+    if not chosen and learner not in LEARNERS:
+        raise ConfigError(f"{env_id}: its profile's learner is {learner!r}, which build_agent "
+                          f"does not build (it builds {', '.join(LEARNERS)}); the world's own "
+                          "builder does")
+    check_learner(env_id, learner, chosen=chosen)
+    if learner == "tabular":
+        if save_dir is not None:
+            raise ConfigError("save_dir is for the DQN's checkpoints; a tabular result holds "
+                              "its Q-tables (agents.saving.save_q_tables)")
+        return build_tabular_agent(env_id, spec, seed=seed, runs=runs, config=config, ppr=ppr,
+                                   accuracy=accuracy, availability=availability,
+                                   rules_path=rules_path, log_interactions=log_interactions)
+    from .generic_dqn import build_generic_dqn  # heavy: torch
+
+    return build_generic_dqn(env_id, spec, seed=seed, runs=runs, learner=learner,
+                             config=config, ppr=ppr, accuracy=accuracy,
+                             availability=availability, rules_path=rules_path,
+                             log_interactions=log_interactions, save_dir=save_dir)

@@ -1,7 +1,8 @@
-"""The DQN's experience replay: a preallocated numpy ring of uint8 frames.
+"""The DQN's experience replay: a preallocated numpy ring of observations.
 
 Layout
-    ``capacity`` slots, each holding one frame (``frame_shape``, uint8) and, when the slot
+    ``capacity`` slots, each holding one observation (a *frame*: ``frame_shape`` of ``dtype``,
+    uint8 for images, float32 for feature vectors) and, when the slot
     starts a transition, its action, reward and ``terminated`` flag. The next frame of the
     transition in slot ``i`` is the frame in slot ``i + 1`` (mod ``capacity``), so a frame is
     stored once, not twice. An episode opens with :meth:`ReplayBuffer.begin` (its first frame
@@ -27,11 +28,15 @@ import numpy as np
 from rdr_advice.checks import is_int
 from rdr_advice.errors import ConfigError
 
-__all__ = ["ReplayBuffer", "ReplayBatch"]
+__all__ = ["ReplayBuffer", "ReplayBatch", "FRAME_DTYPES"]
+
+#: the dtypes a replay stores: uint8 images, float32 feature vectors
+FRAME_DTYPES = (np.dtype(np.uint8), np.dtype(np.float32))
 
 
 class ReplayBatch(NamedTuple):
-    """A sampled batch: ``obs`` and ``next_obs`` ``(b, *frame_shape)`` uint8, ``action``
+    """A sampled batch: ``obs`` and ``next_obs`` ``(b, *frame_shape)`` of the buffer's dtype
+    (uint8 images or float32 vectors), ``action``
     ``(b,)`` int64, ``reward`` ``(b,)`` float32, ``terminated`` ``(b,)`` float32 (1.0 where the
     episode ended in a terminal state, so nothing is bootstrapped)."""
 
@@ -43,14 +48,15 @@ class ReplayBatch(NamedTuple):
 
 
 class ReplayBuffer:
-    """A ring of ``capacity`` uint8 frames with their transitions (see the module docstring).
+    """A ring of ``capacity`` frames with their transitions (see the module docstring).
 
-    ``rng`` is the generator that sampling draws from. Raises :class:`ConfigError` for a
-    capacity below 2 or a frame of the wrong shape.
+    ``rng`` is the generator that sampling draws from; ``dtype`` the frames' (``uint8``, the
+    default, for images; ``float32`` for vectors: a frame is cast to it when stored). Raises
+    :class:`ConfigError` for a capacity below 2, another dtype or a frame of the wrong shape.
     """
 
-    def __init__(self, capacity: int, frame_shape: tuple[int, ...], rng: np.random.Generator
-                 ) -> None:
+    def __init__(self, capacity: int, frame_shape: tuple[int, ...], rng: np.random.Generator,
+                 dtype=np.uint8) -> None:
         if not is_int(capacity) or capacity < 2:
             raise ConfigError(f"replay capacity must be an int of at least 2, got {capacity!r}")
         if not isinstance(rng, np.random.Generator):
@@ -58,8 +64,12 @@ class ReplayBuffer:
         self.capacity = int(capacity)
         self.frame_shape = tuple(int(d) for d in frame_shape)
         self.rng = rng
+        self.dtype = np.dtype(dtype)
+        if self.dtype not in FRAME_DTYPES:
+            raise ConfigError(f"replay frames are uint8 images or float32 vectors, got dtype "
+                              f"{self.dtype}")
         # np.empty/np.zeros reserve the memory; pages are touched only as slots fill
-        self.frames = np.zeros((self.capacity, *self.frame_shape), dtype=np.uint8)
+        self.frames = np.zeros((self.capacity, *self.frame_shape), dtype=self.dtype)
         self.actions = np.zeros(self.capacity, dtype=np.int64)
         self.rewards = np.zeros(self.capacity, dtype=np.float32)
         self.terminated = np.zeros(self.capacity, dtype=np.float32)
@@ -119,10 +129,10 @@ class ReplayBuffer:
             raise ConfigError("the replay buffer holds no transition to sample yet")
         out = self._batch.get(batch)
         if out is None:
-            out = ReplayBatch(np.empty((batch, *self.frame_shape), dtype=np.uint8),
+            out = ReplayBatch(np.empty((batch, *self.frame_shape), dtype=self.dtype),
                               np.empty(batch, dtype=np.int64), np.empty(batch, dtype=np.float32),
                               np.empty(batch, dtype=np.float32),
-                              np.empty((batch, *self.frame_shape), dtype=np.uint8))
+                              np.empty((batch, *self.frame_shape), dtype=self.dtype))
             self._batch[batch] = out
         idx = self._indices(batch)
         np.take(self.frames, idx, axis=0, out=out.obs)

@@ -4,7 +4,7 @@
                      --episodes N --seed S [--rules FILE] [--out DIR] [--runs R]
                      [--accuracy A] [--availability P] [--ppr SCHEDULE] [--psi PSI]
                      [--progress | --no-progress] [--no-interaction-log]
-                     [--save-agent DIR] [--log-states N]
+                     [--save-agent DIR] [--log-states N] [--learner LEARNER]
 
 ``--agent`` is a kind (``uql``, ``non-persistent``, ``persistent``, ``no-ppr``, ``rule``,
 ``bpa``, ``broad``) or one of the paper's short names (``pi-r``, ``npe-o``, ``state-half``,
@@ -28,13 +28,23 @@ It prints a one-line summary. Bad option values are reported as errors (exit 2).
 Ctrl-C it exits 130; with ``--out`` it first writes the episodes that finished (``config.json``
 then says ``"stopped": true`` and each run's ``"episodes_done"``).
 
+The learner is the env's profile's (:mod:`rdr_advice.profiles`), or ``--learner``:
+``tabular`` (Q-learning over bins, the runs trained together), ``dqn-mlp`` (the DQN with an MLP
+on the named features) or ``dqn-cnn`` (the DQN with a CNN on images), built by
+:func:`agents.factory.build_agent`; a learner that does not fit the observation (tabular or
+dqn-mlp on images, dqn-cnn on vectors, tabular on more than 4 dims) is an error (exit 2). The
+generic DQN trains ``uql``, ``non-persistent`` and ``rule`` agents (the users' knowledge is
+``--rules FILE``), its runs one after the other; e.g. ``rdr-advice train --env CartPole-v1
+--learner dqn-mlp --agent rule --rules examples/cartpole.rdr --episodes 50``. See docs/dqn.md.
+
 On ``rdr_advice/DomesticRobot-v0`` the agent is the DQN of :mod:`agents.dqn` (``uql`` is the
 unassisted DQN; ``non-persistent`` and ``bpa`` take the planner user), its runs trained one
-after the other; ``config.json``'s ``q_learning`` then holds the DQN's parameters.
+after the other; it takes no ``--learner``. For every DQN ``config.json``'s ``q_learning``
+holds the DQN's parameters.
 
 ``--save-agent DIR`` saves the trained agent for ``rdr-advice distil``: ``agent.json`` (env,
 agent, spec, seed, runs, episodes, config) and the Q-tables (``q.npz``) or one DQN checkpoint
-per run (``run-R.pt``); see :mod:`agents.saving`.
+per run (``run-R.pt``, the robot's and the generic DQN's); see :mod:`agents.saving`.
 """
 
 from __future__ import annotations
@@ -92,7 +102,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="save the trained agent (Q-tables or DQN checkpoints) for distil")
     parser.add_argument("--log-states", type=int, metavar="N",
                         help="with --out: write states.jsonl, every N-th state each run visits "
-                             "(for rdr-advice coverage --within; training is unchanged)")
+                             "(for rdr-advice coverage --within; training is unchanged; "
+                             "tabular learners)")
+    parser.add_argument("--learner", metavar="LEARNER",
+                        help="tabular, dqn-mlp or dqn-cnn instead of the env's default learner "
+                             "(e.g. --env CartPole-v1 --learner dqn-mlp)")
     from .repl import add_interactive_arguments  # --interactive and its pause flags
 
     add_interactive_arguments(parser)
@@ -100,18 +114,27 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def _check_env(env_id: str):
-    """The profile of ``env_id`` (:func:`rdr_advice.profiles.profile_for`): a ``ConfigError``
-    naming the registered environments for an unknown id, and for a learner this command does
-    not train."""
-    from ..profiles import profile_for
+def _learner(env_id: str, chosen: str | None) -> str:
+    """The learner that trains on ``env_id``: ``chosen`` (``--learner``) or its profile's
+    (:func:`rdr_advice.profiles.profile_for`); a ``ConfigError`` naming the registered
+    environments for an unknown id, for an unknown learner, for ``--learner`` on a world with
+    its own learner, and for a profile's learner this command does not train."""
+    from ..profiles import LEARNERS, profile_for
 
     profile = profile_for(env_id)
-    if profile.learner not in ("tabular", ROBOT_LEARNER):
+    if chosen is not None:
+        if chosen not in LEARNERS:
+            hint = did_you_mean(chosen, LEARNERS)
+            extra = f"; did you mean {hint!r}?" if hint else ""
+            raise ConfigError(f"--learner must be one of {', '.join(LEARNERS)}, got "
+                              f"{chosen!r}{extra}")
+        if profile.learner == ROBOT_LEARNER:
+            raise ConfigError(f"{env_id} trains the robot's own DQN; drop --learner")
+        return chosen
+    if profile.learner not in (*LEARNERS, ROBOT_LEARNER):
         raise ConfigError(f"{env_id}: its profile's learner is {profile.learner!r}; "
-                          "rdr-advice train runs tabular Q-learning (small boxes) and the robot's "
-                          "DQN")
-    return profile
+                          f"rdr-advice train runs {', '.join(LEARNERS)} and the robot's DQN")
+    return profile.learner
 
 
 def _declares_features(env_id: str) -> bool:
@@ -137,8 +160,8 @@ def run(args: argparse.Namespace) -> int:
     from ..agent_names import resolve_agent
     from ..ppr import PPR_SCHEDULES, PPRConfig
 
-    profile = _check_env(args.env)
-    robot = profile.learner == ROBOT_LEARNER
+    learner = _learner(args.env, args.learner)
+    robot = learner == ROBOT_LEARNER
     episodes = _positive("episodes", args.episodes)
     runs = _positive("runs", args.runs)
     if args.seed < 0:
@@ -174,6 +197,9 @@ def run(args: argparse.Namespace) -> int:
     if args.interactive and args.save_agent:
         raise ConfigError("--save-agent applies to training with a simulated user; drop it "
                           "or --interactive")
+    if args.interactive and learner not in ("tabular", ROBOT_LEARNER):
+        raise ConfigError(f"train --interactive trains tabular Q-learning and the robot's DQN, "
+                          f"not {learner} (on {args.env}); drop --interactive or --learner")
     if args.interactive:  # a person at the rdr> prompt is the user (see commands/repl.py)
         from .repl import run_interactive_training
 
@@ -182,10 +208,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--rules: no such file {args.rules!r}")
     if args.log_states is not None:
         _positive("log-states", args.log_states)
-        if not args.out or robot:
+        if not args.out or learner != "tabular":
             raise ConfigError("--log-states N writes DIR/states.jsonl: it needs --out DIR, and "
-                              "an environment whose learner is tabular Q-learning (not "
-                              f"{args.env})")
+                              f"the tabular learner (not {learner} on {args.env})")
     recorder = None
 
     progress = args.progress if args.progress is not None else sys.stdout.isatty()
@@ -199,13 +224,14 @@ def run(args: argparse.Namespace) -> int:
                                  availability=availability, rules_path=args.rules,
                                  log_interactions=args.interaction_log, progress=progress,
                                  save_dir=args.save_agent)
-        else:
-            from agents.factory import build_tabular_agent  # heavy: environments, scikit-learn
+        else:  # tabular, or the generic DQN (heavy: environments, scikit-learn, torch)
+            from agents.factory import build_agent
 
-            agent = build_tabular_agent(args.env, spec, seed=args.seed, runs=runs, ppr=ppr,
-                                        accuracy=accuracy, availability=availability,
-                                        rules_path=args.rules,
-                                        log_interactions=args.interaction_log)
+            agent = build_agent(args.env, spec, seed=args.seed, runs=runs, ppr=ppr,
+                                accuracy=accuracy, availability=availability,
+                                rules_path=args.rules, log_interactions=args.interaction_log,
+                                learner=learner,
+                                save_dir=args.save_agent if learner != "tabular" else None)
             if args.log_states is not None:  # every N-th visited state (draws nothing)
                 from agents.state_log import StateLogEnv
 
@@ -236,18 +262,16 @@ def run(args: argparse.Namespace) -> int:
         _write(args, spec, result, episodes, runs, accuracy, availability, stopped=False,
                recorder=recorder)
     if args.save_agent:
-        _save_agent(args, spec, result, episodes)
+        _save_agent(args, spec, result, episodes, learner)
     return 0
 
 
-def _save_agent(args, spec, result, episodes: int) -> None:
-    """The trained agent into ``args.save_agent`` (:mod:`agents.saving`); the DQN's
-    checkpoints were written by ``train_robot`` already."""
+def _save_agent(args, spec, result, episodes: int, learner: str) -> None:
+    """The trained agent into ``args.save_agent`` (:mod:`agents.saving`); a DQN's checkpoints
+    were written as its runs finished."""
     from agents.saving import save_description, save_q_tables
 
-    from ..profiles import profile_for
-
-    kind = "dqn" if profile_for(args.env).learner == ROBOT_LEARNER else "q-table"
+    kind = "q-table" if learner == "tabular" else "dqn"
     if kind == "q-table":
         save_q_tables(args.save_agent, result.q, result.runs)
     save_description(args.save_agent, kind=kind, env=args.env, agent=args.agent,
