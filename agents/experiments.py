@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from rdr_advice.agent_names import resolve_agent
+from rdr_advice.agent_names import AgentSpec, resolve_agent
 from rdr_advice.experiments.records import RunRecord
 from rdr_advice.experiments.runner import Unit
-from rdr_advice.experiments.spec import experiment
+from rdr_advice.experiments.spec import AgentOptions, experiment
 from rdr_advice.ppr import PPRConfig
 
 from .protocol import Agent
@@ -24,27 +24,49 @@ __all__ = ["run_unit"]
 def run_unit(unit: Unit, progress: Callable[[int], None] | None = None) -> list[RunRecord]:
     """Train ``unit`` and return one record per run, in the unit's run order.
 
-    The unit's experiment configuration (:meth:`~rdr_advice.experiments.spec.Experiment.setup`)
-    gives the PPR parameters and, for the robot, the named robot
+    The unit's experiment is its ``definition`` (a user's grid file) or the paper's of its
+    name. Its configuration (:meth:`~rdr_advice.experiments.spec.Experiment.setup`) gives the
+    PPR parameters and, for the robot, the named robot
     set-up of :data:`agents.dqn.ROBOT_SETUPS`; a variant key (``pi-r@constant``) trains its
-    base agent with the variant's changes; ``unit.greedy_every`` is the greedy evaluation period
+    base agent with the variant's changes; a grid's key its
+    :class:`~rdr_advice.experiments.spec.AgentOptions` (agent, rules, accuracy, availability,
+    PPR); ``unit.greedy_every`` is the greedy evaluation period
     (``None``: none). ``progress``, when given, is called with each
     increment of the unit's finished run-episodes (episodes summed over its runs; a batch
     reports its slowest run's episodes times its number of runs)."""
-    exp = experiment(unit.experiment)
+    exp = unit.definition if unit.definition is not None else experiment(unit.experiment)
     setup = exp.setup(unit.setup)
-    base, variant = exp.agent(unit.key)
     ppr = dict(setup.ppr)
+    options = exp.agent_options.get(unit.key)
+    if options is not None:
+        ppr.update(options.ppr)
+        return _train(unit, _build(unit, options.spec, PPRConfig(**ppr), options), progress)
+    base, variant = exp.agent(unit.key)
     learner = dict(setup.learner)
     if variant is not None:
         ppr.update(variant.ppr)
         learner.update(variant.learner)
     if "robot" in learner:
         return _robot_unit(unit, base, PPRConfig(**ppr), learner, unit.greedy_every, progress)
-    from .factory import build_tabular_agent
+    return _train(unit, _build(unit, resolve_agent(base), PPRConfig(**ppr)), progress)
 
-    agent: Agent = build_tabular_agent(unit.env, resolve_agent(base), seed=unit.seed,
-                                       runs=unit.runs, ppr=PPRConfig(**ppr))
+
+def _build(unit: Unit, spec: AgentSpec, ppr: PPRConfig,
+           options: AgentOptions | None = None) -> Agent:
+    """The learner of one unit: :func:`agents.factory.build_agent` where it exists (it picks
+    the learner by the env's profile), else the tabular agent; ``options`` (a grid's key) gives
+    the user's rule file, accuracy and availability."""
+    from . import factory
+
+    build = getattr(factory, "build_agent", factory.build_tabular_agent)
+    return build(unit.env, spec, seed=unit.seed, runs=unit.runs, ppr=ppr,
+                 rules_path=getattr(options, "rules", None),
+                 accuracy=getattr(options, "accuracy", None),
+                 availability=getattr(options, "availability", None))
+
+
+def _train(unit: Unit, agent: Agent, progress) -> list[RunRecord]:
+    """Train ``agent`` (built for all of the unit's runs at once) and record each run."""
     width = len(unit.runs)
     try:
         result = agent.train(unit.episodes, greedy_every=unit.greedy_every, progress=(

@@ -71,7 +71,7 @@ def report_error(err: BaseException, stream=None) -> None:
 def _report_errors(err: BaseException, stream) -> None:
     errors = getattr(err, "errors", None) or [err]
     for one in errors:
-        if isinstance(one, RuleError):
+        if isinstance(one, (RuleError, PathError)):
             print(str(one), file=stream)
             caret = one.caret()
             if caret:
@@ -79,8 +79,6 @@ def _report_errors(err: BaseException, stream) -> None:
             if isinstance(one, CornerstoneConflict):
                 for conflict in one.conflicts:
                     print(f"  {conflict.describe()}", file=stream)
-        elif isinstance(one, PathError):
-            print(str(one), file=stream)
         else:
             print(f"rdr-advice: error: {one}", file=stream)
 

@@ -21,6 +21,7 @@ __all__ = [
     "RdrAdviceError",
     "ConfigError",
     "PathError",
+    "ConfigFileError",
     "RuleError",
     "RuleSyntaxError",
     "CornerstoneConflict",
@@ -57,6 +58,37 @@ class PathError(ConfigError):
 
     def __str__(self) -> str:
         return f"{self.path}: error: {self.message}"
+
+    def caret(self) -> str:
+        """The offending line with a caret under the column (``""``: no position is known)."""
+        return ""
+
+
+class ConfigFileError(PathError):
+    """A configuration file the user wrote (an experiment's grid) that is not valid TOML, or
+    whose settings are wrong.
+
+    ``line`` and ``column`` (1-based; ``0`` when unknown) locate the offending key or value,
+    ``source_line`` holds that line of the file and ``suggestion`` a close match of a misspelt
+    name; ``str(err)`` is ``PATH:LINE:COL: error: MESSAGE`` (``PATH: error: MESSAGE`` without a
+    position), as for :class:`RuleError`.
+    """
+
+    def __init__(self, path, message: str, *, line: int = 0, column: int = 0,
+                 source_line: str | None = None, suggestion: str | None = None) -> None:
+        super().__init__(path, message)
+        self.line = int(line)
+        self.column = int(column)
+        self.source_line = source_line
+        self.suggestion = suggestion
+
+    def __str__(self) -> str:
+        if self.line <= 0:
+            return super().__str__()
+        return f"{self.path}:{self.line}:{self.column}: error: {self.message}"
+
+    def caret(self) -> str:
+        return draw_caret(self.source_line, self.column)
 
 
 class RuleError(RdrAdviceError, ValueError):

@@ -1,8 +1,9 @@
 """An experiment's output folder: one experiment, one process at a time.
 
 A folder (``--out``) holds one experiment, described by its manifest ``experiment.json``
-(experiment, environment, configuration, episodes, seed, greedy period): a later run into the
-folder must have the same settings, or it is refused (:func:`check_manifest`); a manifest that is
+(experiment, environment, configuration, episodes, seed, greedy period and, for a grid file,
+the fingerprint of its environment, PPR and shared rule file): a later run into the folder must
+have the same settings, or it is refused (:func:`check_manifest`); a manifest that is
 not a JSON object is refused as damaged.
 
 While an experiment runs, its process holds an exclusive lock on the folder's lock file
@@ -35,8 +36,9 @@ __all__ = ["LOCK_NAME", "MANIFEST_NAME", "hold", "check_manifest"]
 LOCK_NAME = ".lock"
 #: the manifest of an experiment folder
 MANIFEST_NAME = "experiment.json"
-#: the fields of a manifest that must agree for a run to resume a folder
-_RESUMABLE = ("experiment", "config", "episodes", "seed", "greedy_every")
+#: the fields of a manifest that must agree for a run to resume a folder (``grid``: a grid
+#: file's fingerprint of its environment, PPR and shared rule file; ``None`` for the paper's)
+_RESUMABLE = ("experiment", "config", "episodes", "seed", "greedy_every", "grid")
 
 #: folders this process holds (real path -> depth of nested holds)
 _held: dict[str, int] = {}
@@ -107,6 +109,7 @@ def check_manifest(out: Path, manifest: dict) -> None:
                             "another --out")
         old.setdefault("config", "ours")  # folders written before configurations: the old default
         old.setdefault("greedy_every", None)
+        old.setdefault("grid", None)
         for field_name in _RESUMABLE:
             if old.get(field_name) != manifest[field_name]:
                 raise PathError(

@@ -5,7 +5,8 @@
     {"experiment", "env", "runs", "episodes", "seed",
      "final_episodes": how many last episodes make the final performance (10%, at least 1),
      "config": the experiment's configuration (the ``setup`` given to write_outputs),
-     "claims": [{"claim", "paper", "ours", "verdict"}, ...]   (see claims.py),
+     "grid": the grid file's parsed form (only for a user's grid: grid.py),
+     "claims": [{"claim", "paper", "ours", "verdict"}, ...]   (see claims.py; [] for a grid),
      "agents": {KEY: {
         "runs", "episodes",
         "steps_per_episode": [mean over runs, per episode], "reward_per_episode": [...],
@@ -70,7 +71,7 @@ from ..store import atomic_write_bytes, atomic_write_text
 from .claims import VERDICTS, evaluate_claims
 from .paper import TABLE5, TABLE6, TABLE7
 from .records import RunRecord
-from .spec import Experiment
+from .spec import AgentOptions, Experiment
 from .statistics import (convergence_episodes, final_means, final_window, interval_band,
                          mean_interval, run_means)
 
@@ -240,7 +241,11 @@ def summarise(exp: Experiment, records: Mapping[str, Sequence[RunRecord]], *, ru
     summary = {"experiment": exp.name, "env": env, "runs": runs, "episodes": episodes,
                "seed": seed, "final_episodes": final_window(episodes),
                "config": _config(exp, setup)}
-    claims = evaluate_claims({"experiment": exp.name, "agents": agents})
+    if exp.grid is not None:  # a user's grid: the paper's claims are not about it
+        summary["grid"] = json.loads(json.dumps(exp.grid))
+        claims = []
+    else:
+        claims = evaluate_claims({"experiment": exp.name, "agents": agents})
     summary["claims"] = [c.to_json() for c in claims]
     summary["agents"] = agents
     return summary
@@ -557,13 +562,18 @@ def describe_agent(key: str, variants: Mapping | None = None) -> str:
 
     A key ``BASE@NAME`` is a variant of ``BASE``: where ``variants`` (an experiment's
     ``variants``) defines it, its ``label`` is added; otherwise ``NAME`` is read as a PPR
-    schedule when it is one of :mod:`rdr_advice.ppr`'s, else named as a variant.
+    schedule when it is one of :mod:`rdr_advice.ppr`'s, else named as a variant. ``variants``
+    may be a grid's ``agent_options`` too (:class:`~.spec.AgentOptions`, any key): the agent is
+    described from its ``spec``, then its ``label``.
 
     >>> describe_agent("pi-r@constant")                            # doctest: +ELLIPSIS
     'persistent informative advice, kept per state and reused through PPR, from the realistic ...'
     """
     key = str(key)
     variant = (variants or {}).get(key)
+    if isinstance(variant, AgentOptions):
+        label = variant.label
+        return _describe_spec(variant.spec, variant.agent) + (f"; {label}" if label else "")
     if variant is not None:
         base = getattr(variant, "base", key.partition("@")[0])
         label = getattr(variant, "label", "")
@@ -581,6 +591,10 @@ def _describe_base(base: str) -> str:
     spec = AGENT_NAMES.get(base)
     if spec is None:
         return "not an agent name of rdr_advice.agent_names"
+    return _describe_spec(spec, base)
+
+
+def _describe_spec(spec, base: str) -> str:
     if spec.kind == "uql":
         return ("unassisted DQN (no advice), the baseline" if base == "dqn"
                 else "unassisted Q-learning (no advice), the baseline")
@@ -686,11 +700,18 @@ def _claims_section(summary: dict) -> list[str]:
 def _report(exp: Experiment, summary: dict, plots: Sequence[str]) -> str:
     """The report of ``summary``; ``plots`` names the plot files drawn beside it."""
     agents = summary["agents"]
-    lines = [f"# {exp.name}: our results beside the paper's", "",
-             f"{_scale(summary)}, seed {summary['seed']}, env `{summary['env']}`. Interactions are "
-             "means per run; the paper's are per experiment as printed ([NCA]). Every "
-             "\"mean [lo, hi]\" is a mean over runs with its 95% t interval.", ""]
-    lines += _claims_section(summary)
+    if exp.grid is not None:
+        lines = [f"# {exp.name}: results of the grid `{exp.grid['path']}`", "",
+                 f"{_scale(summary)}, seed {summary['seed']}, env `{summary['env']}`, reference "
+                 f"agent `{exp.reference}`. Interactions are means per run. Every \"mean [lo, "
+                 "hi]\" is a mean over runs with its 95% t interval.", ""]
+    else:
+        lines = [f"# {exp.name}: our results beside the paper's", "",
+                 f"{_scale(summary)}, seed {summary['seed']}, env `{summary['env']}`. "
+                 "Interactions are means per run; the paper's are per experiment as printed "
+                 "([NCA]). Every \"mean [lo, hi]\" is a mean over runs with its 95% t "
+                 "interval.", ""]
+        lines += _claims_section(summary)
     lines += ["## Configuration", "", "| parameter | value |", "|---|---|"]
     lines += [f"| {_md(k)} | {_md(v)} |" for k, v in _flatten(summary.get("config", {}))]
     lines.append("")
@@ -746,7 +767,8 @@ def _report(exp: Experiment, summary: dict, plots: Sequence[str]) -> str:
         lines += ["", "† 1 run: no interval; [mean, mean] stands in its place."]
     lines.append("")
     lines += _success_section(exp, agents, k) + _greedy_section(agents) + _reuse_section(agents)
-    lines += ["## Agent names", "", agent_legend(list(agents), getattr(exp, "variants", None)),
+    lines += ["## Agent names", "",
+              agent_legend(list(agents), exp.agent_options or getattr(exp, "variants", None)),
               ""]
     if plots:
         lines += ["Plots (mean over runs with a 95% band): " + ", ".join(f"`{p}`" for p in plots)

@@ -68,7 +68,8 @@ def unit_runner_names() -> tuple[str, ...]:
 @dataclass(frozen=True)
 class Unit:
     """One batch of work: runs ``runs`` of agent ``key`` in ``env`` for ``episodes`` episodes,
-    under the experiment's configuration ``setup``."""
+    under the experiment's configuration ``setup``. ``definition`` is the experiment itself
+    when the worker cannot look it up by name (a user's grid file); ``None`` for the paper's."""
 
     experiment: str
     env: str
@@ -78,6 +79,7 @@ class Unit:
     seed: int
     setup: str = "paper"
     greedy_every: int | None = None
+    definition: Experiment | None = None
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,9 @@ class ExperimentConfig:
     ``"paper"``); ``jobs`` processes (or Ray tasks in flight); ``chunk`` runs per unit
     (default: all runs of a key in one batch, split further when there are more jobs than
     keys; one run per unit for experiments whose learners train runs one at a time,
-    ``Experiment.batched_runs`` false, so the jobs share the runs evenly).
+    ``Experiment.batched_runs`` false, so the jobs share the runs evenly). ``definition`` is
+    the experiment to run instead of the paper's called ``name`` (a grid file's,
+    :func:`rdr_advice.experiments.grid.load_grid`).
     """
 
     name: str
@@ -105,6 +109,7 @@ class ExperimentConfig:
     unit_runner: str | Callable[..., list[RunRecord]] = UNIT_RUNNER
     setup: str | None = None
     greedy_every: int | None = None
+    definition: Experiment | None = None
 
     def greedy_period(self, exp: Experiment) -> int | None:
         """Training episodes between greedy evaluations: ``greedy_every`` when given (0: no
@@ -114,7 +119,7 @@ class ExperimentConfig:
         return self.greedy_every or None
 
     def resolve(self) -> tuple[Experiment, tuple[str, ...], int, int]:
-        exp = experiment(self.name)
+        exp = experiment(self.name) if self.definition is None else self.definition
         exp.setup(self.setup)  # a clear error for an unknown configuration
         keys = select_agents(exp, self.agents)
         runs = exp.runs if self.runs is None else self.runs
@@ -148,12 +153,13 @@ def plan_units(exp: Experiment, keys: Sequence[str], runs: int, episodes: int, s
     elif chunk is None:
         splits = max(1, math.ceil(jobs / max(1, len(keys))))
         chunk = max(1, math.ceil(runs / splits))
+    definition = exp if exp.grid is not None else None
     units = []
     for key in keys:
         pending = todo.get(key, [])
         for start in range(0, len(pending), chunk):
             units.append(Unit(exp.name, env, key, tuple(pending[start:start + chunk]),
-                              episodes, seed, setup_name, greedy_every))
+                              episodes, seed, setup_name, greedy_every, definition))
     return units
 
 
@@ -250,7 +256,8 @@ def _run_locked(config: ExperimentConfig, exp: Experiment, keys: Sequence[str], 
     greedy_every = config.greedy_period(exp)
     check_manifest(out, {"experiment": exp.name, "env": setup.env, "config": setup.name,
                           "episodes": episodes, "seed": config.seed,
-                          "greedy_every": greedy_every})
+                          "greedy_every": greedy_every,
+                          "grid": exp.grid["fingerprint"] if exp.grid is not None else None})
     todo = _pending(out, keys, runs, episodes, config.seed)
     units = plan_units(exp, keys, runs, episodes, config.seed, config.jobs, config.chunk, todo,
                        setup.name, greedy_every)

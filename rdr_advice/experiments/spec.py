@@ -12,9 +12,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..agent_names import AgentSpec, resolve_agent
 from ..errors import ConfigError, did_you_mean
 
-__all__ = ["Experiment", "Setup", "Variant", "EXPERIMENTS", "PPR_STUDY_SCHEDULES", "ROBOT_K_SWEEP",
+__all__ = ["Experiment", "Setup", "Variant", "AgentOptions", "EXPERIMENTS", "PPR_STUDY_SCHEDULES", "ROBOT_K_SWEEP",
            "experiment", "select_agents"]
 
 
@@ -58,6 +59,31 @@ class Variant:
 
 
 @dataclass(frozen=True)
+class AgentOptions:
+    """An agent key of a user's grid (:mod:`rdr_advice.experiments.grid`): the agent
+    ``agent`` (a kind or a short name, as ``rdr-advice train --agent`` takes it) with ``user``
+    and ``advice``; ``rules`` the simulated user's knowledge and the features it declares (a
+    rule file's path; ``None``: the environment's own); ``accuracy`` / ``availability``
+    replacing the user's profile where given; ``ppr`` overriding the set-up's PPR parameters.
+    ``label`` says in reports what sets it apart from its agent."""
+
+    agent: str
+    user: str | None = None
+    advice: str | None = None
+    rules: str | None = None
+    accuracy: float | None = None
+    availability: float | None = None
+    ppr: Mapping[str, Any] = field(default_factory=dict)
+    label: str = ""
+
+    @property
+    def spec(self) -> AgentSpec:
+        """The :class:`~rdr_advice.agent_names.AgentSpec` of ``agent``, ``user`` and
+        ``advice``."""
+        return resolve_agent(self.agent, self.user, self.advice)
+
+
+@dataclass(frozen=True)
 class Experiment:
     """One experiment of the paper.
 
@@ -70,6 +96,11 @@ class Experiment:
     of fewer steps succeeded (``None``: the report gives no success rate). ``batched_runs``:
     whether its learners train many runs as one batch (the tabular agents) or one run at a
     time (the DQN), which decides how the runner cuts the runs into units.
+
+    An experiment of a user's grid file (:func:`rdr_advice.experiments.grid.load_grid`) has
+    ``grid``, the file's parsed form as JSON (``None`` for the paper's experiments: only those
+    are set beside the paper's tables and claims), and ``agent_options``, each key's
+    :class:`AgentOptions`; the runner hands the whole definition to its workers.
     """
 
     name: str
@@ -85,6 +116,8 @@ class Experiment:
     variants: Mapping[str, Variant] = field(default_factory=dict)
     success_steps: int | None = None
     batched_runs: bool = True
+    agent_options: Mapping[str, AgentOptions] = field(default_factory=dict)
+    grid: Mapping[str, Any] | None = None
 
     def setup(self, name: str | None = None) -> Setup:
         """The set-up called ``name`` (default: ``default_setup``); ``ConfigError`` listing the
