@@ -315,9 +315,13 @@ class _Parser:
     def syntax(self, err: tomllib.TOMLDecodeError) -> ConfigFileError:
         message = str(err)
         match = _POSITION.search(message)
-        line, column = (int(match.group(1)), int(match.group(2))) if match else (0, 0)
-        brief = _POSITION.sub("", message).strip()
         lines = self.where.lines
+        if match:
+            line, column = int(match.group(1)), int(match.group(2))
+        else:  # "(at end of document)": after the last character
+            last = self.text.rstrip().split("\n")
+            line, column = len(last), len(last[-1]) + 1
+        brief = _POSITION.sub("", message).replace("(at end of document)", "at the end").strip()
         return ConfigFileError(self.path, f"not valid TOML: {brief[:1].lower()}{brief[1:]}",
                                line=line, column=column,
                                source_line=lines[line - 1] if 0 < line <= len(lines) else None)
