@@ -27,7 +27,9 @@ publishes a schema and gives ``info["features"]``. The unassisted DQN on a vecto
 features cannot be named (an unbounded dimension, no rule file) reads the raw observation.
 
 Configuration: :data:`GENERIC_DQN` (for small vector tasks such as CartPole), then the network
-of the learner (:data:`LEARNER_NETWORKS`), then the profile's ``learner_config`` (keyword
+of the learner (:data:`LEARNER_NETWORKS`; ``"dqn-cnn"`` on an image smaller than
+:data:`NATURE_MIN_SIZE` pixels a side, which the Nature CNN's strides do not fit, takes the
+[SEN] CNN ``"sen"``, whose "same"-padded convolutions fit any image of 8 pixels or more), then the profile's ``learner_config`` (keyword
 arguments of :class:`~agents.dqn.DQNConfig`, when the profile's learner is the one built), then
 ``config`` (a ``DQNConfig`` replaces all of them; a dict overrides single fields).
 """
@@ -45,13 +47,16 @@ from rdr_advice.ppr import PPRConfig
 from .dqn import DQNAgent, DQNConfig, RunAfterRun
 from .factory import _declared_schema, build_user, observation_kind
 
-__all__ = ["DQN_LEARNERS", "LEARNER_NETWORKS", "GENERIC_DQN", "GENERIC_KINDS",
-           "generic_dqn_config", "make_generic_env", "build_dqn_run", "build_generic_dqn"]
+__all__ = ["DQN_LEARNERS", "LEARNER_NETWORKS", "NATURE_MIN_SIZE", "GENERIC_DQN",
+           "GENERIC_KINDS", "generic_dqn_config", "make_generic_env", "env_schema",
+           "build_dqn_run", "build_generic_dqn"]
 
 #: the profiles' generic DQN learners
 DQN_LEARNERS = ("dqn-mlp", "dqn-cnn")
 #: the Q-network of each generic learner (:mod:`agents.networks`)
 LEARNER_NETWORKS = MappingProxyType({"dqn-mlp": "mlp", "dqn-cnn": "nature"})
+#: the smallest image side the Nature CNN takes (8 / 4, 4 / 2, 3 / 1: 36 -> 8 -> 3 -> 1)
+NATURE_MIN_SIZE = 36
 #: the generic DQN's defaults (fields of :class:`~agents.dqn.DQNConfig`), for small tasks:
 #: CartPole-like episodes of up to a few hundred steps with rewards of about 1 a step
 GENERIC_DQN = MappingProxyType({
@@ -62,11 +67,12 @@ GENERIC_DQN = MappingProxyType({
 GENERIC_KINDS = ("uql", "non-persistent", "rule")
 
 
-def generic_dqn_config(env_id: str, learner: str, config: DQNConfig | Mapping | None = None
-                       ) -> DQNConfig:
+def generic_dqn_config(env_id: str, learner: str, config: DQNConfig | Mapping | None = None,
+                       *, shape: tuple[int, ...] | None = None) -> DQNConfig:
     """The :class:`DQNConfig` of a generic ``learner`` on ``env_id`` (see the module
     docstring): ``config`` itself when it is a ``DQNConfig``, else the defaults updated by the
-    profile's ``learner_config`` and by ``config`` (a mapping of fields)."""
+    profile's ``learner_config`` and by ``config`` (a mapping of fields). ``shape``: the
+    observation's (an image's picks the CNN)."""
     from rdr_advice.profiles import profile_for
 
     if learner not in DQN_LEARNERS:
@@ -80,7 +86,10 @@ def generic_dqn_config(env_id: str, learner: str, config: DQNConfig | Mapping | 
         raise ConfigError(f"config must be a DQNConfig or a mapping of its fields, got "
                           f"{type(config).__name__}")
     profile = profile_for(env_id)
-    fields = {**GENERIC_DQN, "network": LEARNER_NETWORKS[learner]}
+    network = LEARNER_NETWORKS[learner]
+    if network == "nature" and shape is not None and min(shape[:2]) < NATURE_MIN_SIZE:
+        network = "sen"
+    fields = {**GENERIC_DQN, "network": network}
     if profile.learner == learner:
         fields.update(profile.learner_config)
     fields.update(config or {})
@@ -115,8 +124,15 @@ def make_generic_env(env_id: str, schema=None, *, max_episode_steps: int | None 
         raise
 
 
-def _schema(env_id: str, spec: AgentSpec, rules_path, images: bool):
-    """The schema the DQN's env is named by (``None``: the env as it is)."""
+def env_schema(env_id: str, rules_path=None, *, named: bool, images: bool | None = None,
+               kind: str = "the agent"):
+    """The schema the DQN's env is named by (see the module docstring; ``None``: the env as it
+    is): the rule file's for an env that publishes none, else the profile's; a
+    :class:`ConfigError` where features must be ``named`` (an assisted agent: ``kind``) and
+    cannot be. ``images``: whether the observations are images (``None``: read from the
+    env)."""
+    if images is None:
+        images = observation_kind(env_id)[0] == "image"
     from rdr_advice.environments import own_schema
     from rdr_advice.profiles import profile_for
 
@@ -127,15 +143,15 @@ def _schema(env_id: str, spec: AgentSpec, rules_path, images: bool):
         return declared
     profile = profile_for(env_id)
     if images:
-        if spec.assisted and not profile.publishes_schema:
+        if named and not profile.publishes_schema:
             raise ConfigError(f"{env_id}: its observations are images without named features, "
                               f"which the advice and the users read; the DQN trains uql on it, "
-                              f"not {spec.kind}")
+                              f"not {kind}")
         return profile.feature_schema() if profile.publishes_schema else None
     try:
         return profile.feature_schema()
     except ConfigError as err:
-        if not spec.assisted:
+        if not named:
             return None  # the unassisted DQN reads the raw vector
         raise ConfigError(f"{env_id} publishes no FeatureSchema and its features cannot be "
                           f"named from its observation space: {err}; declare them in a rule "
@@ -187,8 +203,10 @@ def build_generic_dqn(env_id: str, spec: AgentSpec, *, seed: int, runs=1, learne
     :class:`ConfigError` here, not when training starts."""
     if not isinstance(spec, AgentSpec):
         raise ConfigError(f"spec must be an AgentSpec, got {type(spec).__name__}")
-    config = generic_dqn_config(env_id, learner, config)
-    schema = _schema(env_id, spec, rules_path, observation_kind(env_id)[0] == "image")
+    kind, shape = observation_kind(env_id)
+    config = generic_dqn_config(env_id, learner, config, shape=shape)
+    schema = env_schema(env_id, rules_path, named=spec.assisted, images=kind == "image",
+                        kind=spec.kind)
 
     def make(run: int) -> DQNAgent:
         return build_dqn_run(env_id, spec, seed=seed, run=run, config=config, ppr=ppr,

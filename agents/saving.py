@@ -13,6 +13,9 @@
 ``run-R.pt`` (``kind`` ``dqn``, one per run)
     :meth:`agents.dqn.DQNAgent.save` checkpoints (``torch.save`` of state dicts), read with
     ``torch.load(..., weights_only=True)``: nothing but tensors and plain values is unpickled.
+    The robot's DQN and the generic one (:mod:`agents.generic_dqn`: a rollout names the env's
+    features by its profile, so an env whose features only a rule file names cannot be played
+    back).
 
 :func:`load_agent` reads a folder back (:class:`SavedAgent`); :func:`rollout` plays the saved
 policy greedily (the first best action; no exploration, no advice, no learning) and returns the
@@ -246,8 +249,33 @@ def _rollout_q(saved: SavedAgent, row: int, episodes: int, seed: int) -> Rollout
         env.close()
 
 
+def _dqn_agent(saved: SavedAgent, dqn, run: int):
+    """The unassisted DQN that plays a saved run: the robot's on a robot world, else the
+    generic DQN (:mod:`agents.generic_dqn`) on the env named by its profile's features."""
+    from rdr_advice.agent_names import AgentSpec
+    from rdr_advice.profiles import profile_for
+
+    if profile_for(saved.env).learner == "robot-dqn":
+        from .dqn import RobotConfig, build_robot_agent, make_robot_env
+
+        config = RobotConfig(dqn=dqn)
+        return build_robot_agent("dqn", seed=saved.seed, run=run, config=config,
+                                 env=make_robot_env(config))
+    from .generic_dqn import build_dqn_run, env_schema
+
+    try:
+        schema = env_schema(saved.env, named=True, kind="distil")
+    except ConfigError as err:
+        raise RuleError(f"cannot play the saved DQN: {err}",
+                        path=os.path.join(saved.folder, "agent.json")) from None
+    return build_dqn_run(saved.env, AgentSpec("uql"), seed=saved.seed, run=run, config=dqn,
+                         schema=schema)
+
+
 def _rollout_dqn(saved: SavedAgent, row: int, episodes: int, seed: int) -> Rollout:
-    from .dqn import DQNConfig, RobotConfig, build_robot_agent, make_robot_env
+    from rdr_advice.wrappers import schema_of
+
+    from .dqn import DQNConfig
     from .streams import run_int_seed
 
     try:
@@ -255,13 +283,15 @@ def _rollout_dqn(saved: SavedAgent, row: int, episodes: int, seed: int) -> Rollo
     except (TypeError, ConfigError) as err:
         raise RuleError(f"the saved DQN config is not one of this version ({err})",
                         path=os.path.join(saved.folder, "agent.json")) from None
-    config = RobotConfig(dqn=dqn)
     run = saved.runs[row]
-    env = make_robot_env(config)
-    agent = build_robot_agent("dqn", seed=saved.seed, run=run, config=config, env=env)
+    agent = _dqn_agent(saved, dqn, run)
+    env = agent.env
     try:
         agent.load(dqn_checkpoint(saved.folder, run))
-        schema = env.unwrapped.schema
+        schema = schema_of(env)
+        if schema is None:
+            raise RuleError(f"{saved.env}'s observations have no named features to learn rules "
+                            "of", path=os.path.join(saved.folder, "agent.json"))
         rows, picks, gaps = [], [], []
         steps, rewards = [], []
         for k in range(episodes):
