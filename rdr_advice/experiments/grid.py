@@ -172,6 +172,13 @@ def _dotted(name: str) -> tuple[str, ...]:
     return tuple(p[1:-1] if p[:1] in "\"'" else p for p in parts)
 
 
+def _close(name: str, choices) -> tuple[str | None, str]:
+    """The closest of ``choices`` to a misspelt ``name`` and the message's ``; did you mean
+    ...?`` (``(None, "")`` when nothing is close)."""
+    hint = did_you_mean(name, choices)
+    return hint, f"; did you mean {hint!r}?" if hint else ""
+
+
 def _kind(value: Any) -> str:
     """A TOML value's type in words (``"an integer"``)."""
     return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
@@ -200,8 +207,7 @@ class _Parser:
         """Every key of ``mapping`` (the table at ``path``) is one of ``allowed``."""
         for name in mapping:
             if name not in allowed:
-                hint = did_you_mean(name, allowed)
-                extra = f"; did you mean {hint!r}?" if hint else ""
+                hint, extra = _close(name, allowed)
                 raise self.error(f"unknown key {name!r} in {where} (keys: {', '.join(allowed)})"
                                  f"{extra}", *path, name, suggestion=hint)
 
@@ -402,8 +408,7 @@ class _Parser:
             return keys[0]
         reference = self.typed(data["reference"], (str,), "reference", "reference")
         if reference not in keys:
-            hint = did_you_mean(reference, keys)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = _close(reference, keys)
             raise self.error(f"reference {reference!r} is not an agent of [agents] (agents: "
                              f"{', '.join(keys)}){extra}", "reference", value=True,
                              suggestion=hint)
@@ -420,8 +425,7 @@ class _Parser:
                 raise self.error(f"plot {title!r} names no agent", "plots", title, value=True)
             for member in members:
                 if not isinstance(member, str) or member not in keys:
-                    hint = did_you_mean(str(member), keys)
-                    extra = f"; did you mean {hint!r}?" if hint else ""
+                    hint, extra = _close(str(member), keys)
                     raise self.error(f"plot {title!r} names {member!r}, which is not an agent "
                                      f"of [agents] (agents: {', '.join(keys)}){extra}", "plots",
                                      title, value=True, suggestion=hint)
