@@ -190,6 +190,7 @@ def test_the_example_grid_runs_end_to_end_with_a_claims_free_report(cartpole):
         assert (cartpole / f"{key}.csv").exists()
     report = (cartpole / "report.md").read_text()
     assert report.startswith("# cartpole: results of the grid")
+    assert "env `CartPole-v1` (learner `tabular`), reference agent `uql`" in report
     assert "## Claims" not in report and "paper" not in report.split("## Agent names")[0]
     row = next(line for line in report.splitlines() if line.startswith("| rule-noisy |"))
     assert re.search(r"\| -?[\d.,]+ \[-?[\d.,]+, -?[\d.,]+\] \|", row)  # mean [95% CI]
@@ -234,3 +235,20 @@ def test_a_grid_for_an_env_that_publishes_its_schema_needs_no_rules(tmp_path):
     assert list(summary["agents"]) == ["uql", "pi-r"] and summary["seed"] == 3
     assert summary["agents"]["pi-r"]["interactions"] > 0
     assert summary["config"]["greedy_every"] is None
+
+
+def test_a_grid_agent_trains_as_the_paper_s_agent_of_the_same_settings():
+    from agents.experiments import run_unit
+    from rdr_advice.experiments.runner import Unit
+
+    grid = parse_grid('env = "rdr_advice/MountainCar-v0"\nruns = 2\nepisodes = 4\n'
+                      '[ppr]\nschedule = "constant"\npsi = 0.8\n'
+                      '[agents]\n"pi-r" = "pi-r"\n'
+                      'tuned = {agent = "persistent", user = "realistic", ppr = {psi = 0.5}}\n')
+    exp = grid.experiment
+    [unit] = plan_units(exp, ("pi-r",), 2, 4, 5, 1, None, {"pi-r": [0, 1]}, greedy_every=2)
+    paper = run_unit(Unit("mountain-car", exp.env, "pi-r", (0, 1), 4, 5, "paper", 2))
+    assert [r.to_json() for r in run_unit(unit)] == [r.to_json() for r in paper]
+    [tuned] = plan_units(exp, ("tuned",), 1, 4, 5, 1, None, {"tuned": [0]})
+    assert exp.agent_options["tuned"].ppr == {"psi": 0.5}
+    assert run_unit(tuned)[0].steps != paper[0].steps  # its own PPR, over [ppr]

@@ -303,7 +303,8 @@ class _Parser:
         fingerprint = hashlib.sha256(json.dumps(
             {"env": env, "ppr": ppr, "rules": shared_rules[1] if shared_rules else None},
             sort_keys=True).encode("utf-8")).hexdigest()
-        record = {"path": self.path, "name": name, "env": env, "runs": runs,
+        record = {"path": self.path, "name": name, "env": env, "learner": profile.learner,
+                  "runs": runs,
                   "episodes": episodes, "seed": seed, "reference": reference,
                   "rules": data.get("rules"), "greedy_every": greedy_every, "ppr": ppr,
                   "agents": written, "plots": {t: list(ks) for t, ks in plots.items()},

@@ -702,9 +702,10 @@ def _report(exp: Experiment, summary: dict, plots: Sequence[str]) -> str:
     agents = summary["agents"]
     if exp.grid is not None:
         lines = [f"# {exp.name}: results of the grid `{exp.grid['path']}`", "",
-                 f"{_scale(summary)}, seed {summary['seed']}, env `{summary['env']}`, reference "
-                 f"agent `{exp.reference}`. Interactions are means per run. Every \"mean [lo, "
-                 "hi]\" is a mean over runs with its 95% t interval.", ""]
+                 f"{_scale(summary)}, seed {summary['seed']}, env `{summary['env']}` (learner "
+                 f"`{exp.grid.get('learner', '?')}`), reference agent `{exp.reference}`. "
+                 "Interactions are means per run. Every \"mean [lo, hi]\" is a mean over runs "
+                 "with its 95% t interval.", ""]
     else:
         lines = [f"# {exp.name}: our results beside the paper's", "",
                  f"{_scale(summary)}, seed {summary['seed']}, env `{summary['env']}`. "
