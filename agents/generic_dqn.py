@@ -131,11 +131,11 @@ def env_schema(env_id: str, rules_path=None, *, named: bool, images: bool | None
     :class:`ConfigError` where features must be ``named`` (an assisted agent: ``kind``) and
     cannot be. ``images``: whether the observations are images (``None``: read from the
     env)."""
-    if images is None:
-        images = observation_kind(env_id)[0] == "image"
     from rdr_advice.environments import own_schema
     from rdr_advice.profiles import profile_for
 
+    if images is None:
+        images = observation_kind(env_id)[0] == "image"
     if own_schema(env_id) is not None:
         return None
     declared = _declared_schema(env_id, rules_path)

@@ -1,7 +1,9 @@
 """The one interface of the learners: :class:`Agent` (train, close, a typed result).
 
 Every learner the experiment runner and the commands drive, the batched tabular Q-learners
-(:class:`agents.tabular.TabularAgent`) and the robot's DQN (:class:`agents.dqn.DQNAgent`),
+(:class:`agents.tabular.TabularAgent`), the DQN (:class:`agents.dqn.DQNAgent`, one run) and a
+DQN's runs trained one after another (:class:`agents.dqn.RunAfterRun`, what
+:func:`agents.factory.build_agent` returns for the ``dqn-mlp`` and ``dqn-cnn`` learners),
 has this shape; the runner and ``rdr-advice train`` call nothing else of it. A learner of your
 own that trains episodes and reports a :class:`~agents.tabular.TrainingResult` fits it too (a
 structural protocol: no base class to inherit). stable-baselines3's learners keep their own
