@@ -43,6 +43,7 @@ from rdr_advice.advice import RuleAdvice
 from rdr_advice.agent_names import AgentSpec
 from rdr_advice.errors import ConfigError, did_you_mean
 from rdr_advice.ppr import PPRConfig
+from rdr_advice.profiles import DQN_LEARNERS as PROFILE_DQN_LEARNERS
 
 from .dqn import DQNAgent, DQNConfig, RunAfterRun
 from .factory import _declared_schema, build_user, observation_kind
@@ -52,7 +53,7 @@ __all__ = ["DQN_LEARNERS", "LEARNER_NETWORKS", "NATURE_MIN_SIZE", "GENERIC_DQN",
            "build_dqn_run", "build_generic_dqn"]
 
 #: the profiles' generic DQN learners
-DQN_LEARNERS = ("dqn-mlp", "dqn-cnn")
+DQN_LEARNERS = PROFILE_DQN_LEARNERS
 #: the Q-network of each generic learner (:mod:`agents.networks`)
 LEARNER_NETWORKS = MappingProxyType({"dqn-mlp": "mlp", "dqn-cnn": "nature"})
 #: the smallest image side the Nature CNN takes (8 / 4, 4 / 2, 3 / 1: 36 -> 8 -> 3 -> 1)
@@ -101,10 +102,11 @@ def generic_dqn_config(env_id: str, learner: str, config: DQNConfig | Mapping | 
                           f"{', '.join(DQNConfig.__dataclass_fields__)}") from None
 
 
-def make_generic_env(env_id: str, schema=None, *, max_episode_steps: int | None = None):
-    """``gymnasium.make(env_id)`` (with ``max_episode_steps`` when given) wrapped in
-    :class:`~rdr_advice.wrappers.NamedFeatures` with ``schema`` when the env carries no schema
-    of its own; ``schema=None`` leaves it as it is."""
+def make_generic_env(env_id: str, schema=None, *, max_episode_steps: int | None = None,
+                     render_mode: str | None = None):
+    """``gymnasium.make(env_id)`` (with ``max_episode_steps`` and ``render_mode`` when given)
+    wrapped in :class:`~rdr_advice.wrappers.NamedFeatures` with ``schema`` when the env carries
+    no schema of its own; ``schema=None`` leaves it as it is."""
     import gymnasium
 
     from rdr_advice.environments import own_schema
@@ -112,6 +114,8 @@ def make_generic_env(env_id: str, schema=None, *, max_episode_steps: int | None 
 
     profile_for(env_id)  # registers the env's gymnasium id
     kwargs = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
+    if render_mode is not None:
+        kwargs["render_mode"] = render_mode
     env = gymnasium.make(env_id, **kwargs)
     if schema is None or own_schema(env_id) is not None:
         return env

@@ -57,6 +57,7 @@ from .schema import FeatureSchema
 
 __all__ = ["EnvProfile", "ProfileError", "register_profile", "unregister_profile", "profile_for",
            "registered_ids", "default_profile", "ENTRY_POINT_GROUP", "EARLY_END", "LEARNERS",
+           "DQN_LEARNERS",
            "TABULAR_MAX_DIMS"]
 
 #: the entry point group of profile factories (entry point name: the env id)
@@ -65,6 +66,8 @@ ENTRY_POINT_GROUP = "rdr_advice.profiles"
 EARLY_END = "early-end"
 #: the generic learners of :func:`default_profile` (a world may name its own)
 LEARNERS = ("tabular", "dqn-mlp", "dqn-cnn")
+#: the generic learners that are a DQN (``agents.generic_dqn``)
+DQN_LEARNERS = LEARNERS[1:]
 #: the most observation dims a default profile learns by tabular Q-learning over bins
 TABULAR_MAX_DIMS = 4
 

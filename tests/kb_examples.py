@@ -35,3 +35,17 @@ actions { push_left, do_nothing, push_right }
 
 def state(position=0.0, velocity=0.0, blocked=False, speed=3.0, mode="cruise"):
     return dict(position=position, velocity=velocity, blocked=blocked, speed=speed, mode=mode)
+
+
+#: gymnasium's Acrobot-v1 (no schema of its own): its six observation values declared in order
+ACROBOT = """env "Acrobot-v1"
+features {
+  cos1: float in [-1, 1]
+  sin1: float in [-1, 1]
+  cos2: float in [-1, 1]
+  sin2: float in [-1, 1]
+  speed1: float in [-12.567, 12.567]
+  speed2: float in [-28.275, 28.275]
+}
+actions { torque_left, no_torque, torque_right }
+"""

@@ -9,6 +9,8 @@ import pytest
 
 from rdr_advice.cli import main
 
+from .kb_examples import ACROBOT
+
 ROOT = Path(__file__).resolve().parent.parent
 CARTPOLE_RULES = ROOT / "examples" / "cartpole.rdr"
 
@@ -44,22 +46,11 @@ def test_sampled_coverage_agrees_with_the_exact_one(capsys):
     assert abs(data["per_action"]["push_left"] - 0.5) < 0.05
 
 
-ACROBOT_HEADER = """env "Acrobot-v1"
-features {
-  cos1: float in [-1, 1]
-  sin1: float in [-1, 1]
-  cos2: float in [-1, 1]
-  sin2: float in [-1, 1]
-  speed1: float in [-12.567, 12.567]
-  speed2: float in [-28.275, 28.275]
-}
-actions { torque_left, no_torque, torque_right }
-"""
 
 
 def test_acrobot_rules_over_the_features_its_file_declares(tmp_path, capsys):
     path = tmp_path / "acrobot.rdr"
-    path.write_text(ACROBOT_HEADER + "rule swing: if speed1 > 0.0 then torque_right\n"
+    path.write_text(ACROBOT + "rule swing: if speed1 > 0.0 then torque_right\n"
                                      "rule back: if speed1 < -6.2835 then torque_left\n")
     data = _json(capsys, str(path), "--env", "Acrobot-v1")
     assert data["per_rule"]["swing"] == pytest.approx(0.5)
@@ -105,7 +96,7 @@ def test_coverage_within_the_states_a_cartpole_agent_visited(tmp_path, capsys):
      "observation's features"),
     ("rule a: if speed1 > 0.0 then torque_right\n", "Acrobot-v1",
      "1:1: error: environment 'Acrobot-v1' publishes no FeatureSchema"),
-    (ACROBOT_HEADER + "rule a: if speed9 > 0.0 then torque_right\n", "Acrobot-v1",
+    (ACROBOT + "rule a: if speed9 > 0.0 then torque_right\n", "Acrobot-v1",
      "11:12: error: unknown feature 'speed9'"),
     ('env "CartPole-v1"\nrule a: if x0 > 0 then a1\n', "Acrobot-v1",
      "1:1: error: file is bound to env 'CartPole-v1' but 'Acrobot-v1' was asked for"),

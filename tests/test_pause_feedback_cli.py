@@ -3,31 +3,20 @@ pause, the `frame` command, frames of every world and collision strips; driven b
 
 from __future__ import annotations
 
-import os
-import sys
 from pathlib import Path
 
 import pytest
 
 pexpect = pytest.importorskip("pexpect")
 
-COMMAND = str(Path(sys.executable).with_name("rdr-advice"))
-PROMPT = "rdr> "
+from .terminal import PROMPT, needs_command, say  # noqa: E402
+from .terminal import spawn as _spawn  # noqa: E402
 
-pytestmark = pytest.mark.skipif(not Path(COMMAND).exists(), reason="rdr-advice is not installed")
+pytestmark = needs_command
 
 
 def spawn(args, cwd, timeout=90):
-    env = dict(os.environ, TERM="dumb", PROMPT_TOOLKIT_NO_CPR="1", SDL_VIDEODRIVER="dummy",
-               RDR_ADVICE_HISTORY=os.devnull)
-    return pexpect.spawn(COMMAND, list(args), cwd=str(cwd), env=env, encoding="utf-8",
-                         dimensions=(50, 240), timeout=timeout)
-
-
-def say(child, line: str) -> str:
-    child.sendline(line)
-    child.expect_exact(PROMPT)
-    return child.before.replace("\r\n", "\n")
+    return _spawn(args, cwd, timeout=timeout, width=240)
 
 
 def png_size(path: Path) -> tuple[int, int]:

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
-import sys
 import time
 from pathlib import Path
 
@@ -15,7 +13,8 @@ import rdr_advice
 
 pexpect = pytest.importorskip("pexpect")
 
-COMMAND = str(Path(sys.executable).with_name("rdr-advice"))
+from .terminal import PROMPT, needs_command, say, spawn  # noqa: E402
+
 VALLEY = """features {
   position: float in [-1.2, 0.6]
   velocity: float in [-0.07, 0.07]
@@ -25,21 +24,7 @@ actions { push_left, do_nothing, push_right }
 rule left_slope: if position < -0.53 then push_right
   case { position: -0.7, velocity: 0.01 }
 """
-PROMPT = "rdr> "
-
-pytestmark = pytest.mark.skipif(not Path(COMMAND).exists(), reason="rdr-advice is not installed")
-
-
-def environment():
-    # TERM=dumb: prompt_toolkit echoes plainly (no cursor codes); no cursor-position requests
-    return dict(os.environ, TERM="dumb", PROMPT_TOOLKIT_NO_CPR="1", SDL_VIDEODRIVER="dummy",
-                RDR_ADVICE_HISTORY=os.devnull)
-
-
-def spawn(args, cwd, timeout=60):
-    child = pexpect.spawn(COMMAND, list(args), cwd=str(cwd), env=environment(), encoding="utf-8",
-                          dimensions=(50, 200), timeout=timeout)
-    return child
+pytestmark = needs_command
 
 
 def repl(tmp_path, *state):
@@ -52,13 +37,6 @@ def repl(tmp_path, *state):
     child = spawn(args, tmp_path)
     child.expect_exact(PROMPT)
     return child, path
-
-
-def say(child, line: str) -> str:
-    """Type ``line`` and return what was printed before the next prompt."""
-    child.sendline(line)
-    child.expect_exact(PROMPT)
-    return child.before.replace("\r\n", "\n")
 
 
 def test_a_terminal_session_adds_refuses_accepts_undoes_saves_and_reloads(tmp_path):

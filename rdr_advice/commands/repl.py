@@ -206,7 +206,8 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
 
     Rules reach agents that keep them (``rule``, ``broad``); the other assisted agents (and the
     domestic robot's DQN, ``non-persistent`` or ``bpa``) take one-off advice (``advise
-    ACTION``) only. On the robot each pause saves the rendered frame as a PNG, and with
+    ACTION``) only. On a generic DQN learner (``dqn-mlp``/``dqn-cnn``: the env's profile or
+    ``args.learner``) it trains the ``rule`` agent (your rules) and ``non-persistent``. On the robot each pause saves the rendered frame as a PNG, and with
     ``--frames DIR`` every world's pauses do (the tabular envs are made with
     ``render_mode="rgb_array"``, which draws only when asked); ``frame`` draws one at any pause.
     Each pause sums up the episodes since the last one (the agents report their ends to the
@@ -241,9 +242,14 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
                                                                    via="train"))
     pauses = pause_config(args)
     history = history_argument(args.history)
-    from ..profiles import EARLY_END, profile_for
+    from ..profiles import DQN_LEARNERS, EARLY_END, LEARNERS, profile_for
 
     profile = profile_for(env_id)
+    learner = getattr(args, "learner", None) or profile.learner
+    if learner in LEARNERS:
+        from agents.factory import check_learner
+
+        check_learner(env_id, learner, chosen=getattr(args, "learner", None) is not None)
     collision = FeatureCollision.for_schema(session.kb.schema)
     if profile.learner == "robot-dqn":
         from agents.dqn import DQNAgent, RobotConfig, build_robot_agent, make_robot_env
@@ -262,6 +268,9 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
         agent = DQNAgent(env, seed=args.seed, config=config.dqn,
                          advice_model=built.advice_model, user=human, ppr=config.ppr,
                          image_downsample=config.image_downsample, log_interactions=True)
+    elif learner in DQN_LEARNERS:  # the generic DQN (agents.generic_dqn): rule, non-persistent
+        agent, env, human = _interactive_dqn(args, spec, ppr, learner, session, pauses, history,
+                                             collision)
     else:
         from agents.factory import build_tabular_agent
         from agents.tabular import TabularAgent
@@ -315,6 +324,66 @@ def run_interactive_training(args: argparse.Namespace, *, spec=None, ppr=None) -
     _report_training(args, spec, env_id, rules, result, human, stopped=False)
     _print_summary(session)
     return 0
+
+
+def _interactive_dqn(args, spec, ppr, learner: str, session, pauses, history, collision):
+    """``(agent, env, human)`` for ``train --interactive`` with a generic DQN learner
+    (``dqn-mlp``/``dqn-cnn``, :mod:`agents.generic_dqn`): one run on the env named by the rule
+    file (or its profile), the person as the user; the ``rule`` agent follows the rules the
+    person writes, ``non-persistent`` takes one-off advice. Frames come from the env's
+    ``rgb_array`` rendering where it has one."""
+    from agents.dqn import DQNAgent
+    from agents.factory import observation_kind
+    from agents.generic_dqn import (GENERIC_KINDS, env_schema, generic_dqn_config,
+                                    make_generic_env)
+
+    from ..advice import INFORMATIVE, NoAdvice, RuleAdvice
+    from ..errors import ConfigError
+    from ..profiles import EARLY_END, profile_for
+    from ..users.human import EarlyEpisodeEnd, HumanUser
+    from ..wrappers import schema_of
+
+    env_id = args.env
+    if spec.kind not in GENERIC_KINDS or not spec.assisted:
+        raise ConfigError(f"train --interactive with the {learner} learner trains the rule and "
+                          f"non-persistent agents, not {args.agent!r}")
+    kind, shape = observation_kind(env_id)
+    config = generic_dqn_config(env_id, learner, shape=shape)
+    schema = env_schema(env_id, args.rules, named=True, images=kind == "image",
+                        kind=spec.kind)
+
+    def make(render_mode=None):
+        return make_generic_env(env_id, schema, max_episode_steps=config.max_episode_steps,
+                                render_mode=render_mode)
+
+    renders = "rgb_array" in _render_modes(env_id)
+    env = make("rgb_array" if renders else None)
+    try:
+        model = (RuleAdvice(1, schema_of(env)) if spec.kind == "rule"  # keeps the rules
+                 else NoAdvice(1, int(env.action_space.n), INFORMATIVE))  # one-off advice only
+        if collision is None and profile_for(env_id).collision == EARLY_END:
+            collision = EarlyEpisodeEnd(config.max_episode_steps or _episode_limit(env_id))
+        human = HumanUser(session, model=model, pauses=pauses, history=history,
+                          frame=(lambda query: env.render()) if renders else None,
+                          frames_dir=args.frames, pause_frames=args.frames is not None,
+                          case_frame=_case_frame(env_id), collision=collision)
+        agent = DQNAgent(env, seed=args.seed, config=config, advice_model=model, user=human,
+                         ppr=ppr, log_interactions=True, greedy_env=make)
+    except BaseException:
+        env.close()
+        raise
+    return agent, env, human
+
+
+def _render_modes(env_id: str) -> tuple[str, ...]:
+    """The render modes gymnasium's registry gives ``env_id``'s class (its ``metadata``)."""
+    import gymnasium
+
+    env = gymnasium.make(env_id)
+    try:
+        return tuple(env.metadata.get("render_modes", ()))
+    finally:
+        env.close()
 
 
 def _print_summary(session) -> None:

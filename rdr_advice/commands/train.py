@@ -197,9 +197,6 @@ def run(args: argparse.Namespace) -> int:
     if args.interactive and args.save_agent:
         raise ConfigError("--save-agent applies to training with a simulated user; drop it "
                           "or --interactive")
-    if args.interactive and learner not in ("tabular", ROBOT_LEARNER):
-        raise ConfigError(f"train --interactive trains tabular Q-learning and the robot's DQN, "
-                          f"not {learner} (on {args.env}); drop --interactive or --learner")
     if args.interactive:  # a person at the rdr> prompt is the user (see commands/repl.py)
         from .repl import run_interactive_training
 
