@@ -545,14 +545,13 @@ _SCHEDULES = {
 def _user(spec) -> str:
     if spec.knowledge is not None:
         return f"the {spec.knowledge.upper()} knowledge ([NCA] Tables 3-4)"
-    if spec.user is None:
-        return "the default user"
     from ..users.presets import PRESETS
 
-    profile = PRESETS.get((spec.advice, spec.user))
+    user = "optimistic" if spec.user is None else spec.user  # the agents' default user
+    profile = PRESETS.get((spec.advice or "informative", user))
     if profile is None:
-        return f"the {spec.user} user"
-    return (f"the {spec.user} user (accuracy {100 * profile.accuracy:.4g}%, availability "
+        return f"the {user} user"
+    return (f"the {user} user (accuracy {100 * profile.accuracy:.4g}%, availability "
             f"{100 * profile.availability:.4g}%)")
 
 
@@ -610,13 +609,19 @@ def _describe_spec(spec, base: str) -> str:
         return (f"persistent {spec.advice} advice, kept per state and always followed (no PPR), "
                 f"from {_user(spec)}")
     if spec.kind == "rule":
-        return (f"advice kept as Ripple-Down Rules from a rule-based user with {_user(spec)}, "
-                "reused through PPR")
+        return (f"advice kept as Ripple-Down Rules from {_rule_user(spec)}, reused through PPR")
     if spec.kind == "bpa":
         return (f"broad-persistent {spec.advice} advice, kept per cluster of states (k-means) "
                 f"and reused through PPR, from {_user(spec)}")
-    return (f"broad advice: Ripple-Down Rules from a rule-based user with {_user(spec)}, and "
-            "clusters of states where no rule concludes, reused through PPR")
+    return (f"broad advice: Ripple-Down Rules from {_rule_user(spec)}, and clusters of states "
+            "where no rule concludes, reused through PPR")
+
+
+def _rule_user(spec) -> str:
+    """The rule-based user of a ``rule``/``broad`` spec: its knowledge, or its preset."""
+    if spec.knowledge is not None:
+        return f"a rule-based user with {_user(spec)}"
+    return "a rule-based " + _user(spec).removeprefix("the ")
 
 
 def agent_legend(keys: Sequence[str], variants: Mapping | None = None) -> str:
