@@ -559,3 +559,33 @@ def test_a_plot_not_drawn_this_time_is_removed_and_not_cited(tmp_path):
     assert not (tmp_path / "reuse.png").exists() and not (tmp_path / "pi-r.csv").exists()
     assert (tmp_path / "notes.csv").read_text() == "mine\n"   # not an agent's: left alone
     assert "reuse.png" not in (tmp_path / "report.md").read_text()
+
+
+def test_the_car_report_splits_the_episodes_that_reach_the_step_limit(tmp_path):
+    import numpy as np
+
+    from rdr_advice.experiments import experiment, summarise
+    from rdr_advice.experiments.outputs import write_outputs
+    from rdr_advice.experiments.records import RunRecord
+
+    # run 0: one 3,000-step episode (reward 3,000) among crashes of 10 steps (reward 5);
+    # run 1: crashes only; run 2: every episode at the limit
+    runs = [([3000, 10, 10, 10], [3000.0, 5.0, 5.0, 5.0]), ([20, 20, 20, 20], [8.0] * 4),
+            ([3000] * 4, [3000.0] * 4)]
+    records = {key: [RunRecord.from_arrays(key, r, r, np.array(steps), np.array(reward),
+                                           np.zeros(4, dtype=int))
+                     for r, (steps, reward) in enumerate(runs)] for key in ("uql", "rule-avoid")}
+    summary = summarise(experiment("self-driving-car"), records, runs=3, episodes=4, seed=0)
+    agent = summary["agents"]["uql"]
+    assert agent["limit_episodes"]["mean"] == pytest.approx((1 + 0 + 4) / 3)
+    assert agent["runs_reaching_limit"] == 2 and agent["ended_runs"] == 2
+    assert agent["ended_reward"]["mean"] == pytest.approx((5.0 + 8.0) / 2)   # run 2 left out
+    assert agent["ended_steps"]["mean"] == pytest.approx((10 + 20) / 2)
+    assert "limit_episodes" not in summarise(experiment("mountain-car"),
+                                             {"uql": records["uql"]}, runs=3, episodes=4,
+                                             seed=0)["agents"]["uql"]
+    write_outputs(experiment("self-driving-car"), records, tmp_path, runs=3, episodes=4, seed=0,
+                  plots=False)
+    report = (tmp_path / "report.md").read_text()
+    assert "## Episodes that reach the 3,000-step limit" in report
+    assert "| uql | 1.7 [" in report and "| 2 of 3 | 6.5 [" in report

@@ -29,6 +29,12 @@
         "success_per_episode": [share of runs whose episode succeeded],
         "success_rate", "final_success_rate": {"mean", "ci95"} of each run's share of
             successful episodes, over the whole run and over its final episodes,
+        -- only for experiments with an episode_limit (the car's 3,000 steps) --
+        "limit_episodes": {"mean", "ci95"} of each run's episodes that reach the limit,
+        "runs_reaching_limit": runs with one, "ended_runs": runs with an episode ending
+            before the limit,
+        "ended_reward", "ended_steps": {"mean", "ci95"} of each run's mean per episode over
+            its episodes that end before the limit (runs without one left out),
         -- only when some agent has greedy evaluations --
         "greedy_at": [episodes trained before each evaluation],
         "greedy_steps", "greedy_reward": [mean over runs per evaluation point],
@@ -159,7 +165,8 @@ def _nan_mean(matrix: np.ndarray) -> np.ndarray:
 
 
 def _agent_summary(key: str, recs: Sequence[RunRecord], episodes: int, greedy: bool,
-                   reuse: bool, success_steps: int | None = None) -> dict:
+                   reuse: bool, success_steps: int | None = None,
+                   episode_limit: int | None = None) -> dict:
     if not recs:
         raise ConfigError(f"agent {key!r}: no run records to summarise")
     steps = _matrix(key, recs, "steps")
@@ -197,6 +204,8 @@ def _agent_summary(key: str, recs: Sequence[RunRecord], episodes: int, greedy: b
         agent["success_per_episode"] = _round(succeeded.mean(axis=0))
         agent["success_rate"] = mean_interval(run_means(succeeded), what=key).to_json()
         agent["final_success_rate"] = mean_interval(final_means(succeeded), what=key).to_json()
+    if episode_limit is not None:
+        agent.update(_limit_split(key, steps, reward, episode_limit))
     if greedy:
         points, g_steps, g_reward = _greedy(key, recs)
         agent["greedy_at"] = list(points)
@@ -207,6 +216,23 @@ def _agent_summary(key: str, recs: Sequence[RunRecord], episodes: int, greedy: b
         agent["reuse_share_per_episode"] = _round_or_null(_nan_mean(share))
         agent["reuse_probability_per_episode"] = _round_or_null(_nan_mean(probability))
     return agent
+
+
+def _limit_split(key: str, steps: np.ndarray, reward: np.ndarray, limit: int) -> dict:
+    """The episodes that reach the step ``limit`` apart from those that end before it: how
+    many reach it (per run, and the runs with any), and each run's mean reward and steps per
+    episode over the episodes that end before it (runs without one left out)."""
+    cut = steps >= limit
+    ended = ~cut
+    kept = ended.any(axis=1)
+    counts = ended.sum(axis=1)[kept]
+    ended_reward = np.where(ended, reward, 0.0).sum(axis=1)[kept] / counts
+    ended_steps = np.where(ended, steps, 0).sum(axis=1)[kept] / counts
+    return {"limit_episodes": mean_interval(cut.sum(axis=1), what=key).to_json(),
+            "runs_reaching_limit": int(cut.any(axis=1).sum()),
+            "ended_runs": int(kept.sum()),
+            "ended_reward": mean_interval(ended_reward, what=key).to_json(),
+            "ended_steps": mean_interval(ended_steps, what=key).to_json()}
 
 
 def _config(exp: Experiment, setup: dict | None) -> dict:
@@ -235,7 +261,8 @@ def summarise(exp: Experiment, records: Mapping[str, Sequence[RunRecord]], *, ru
     greedy = _has_any(records, ("greedy_at",))
     reuse = _has_any(records, _REUSE)
     success_steps = exp.success_steps
-    agents = {key: _agent_summary(key, recs, episodes, greedy, reuse, success_steps)
+    agents = {key: _agent_summary(key, recs, episodes, greedy, reuse, success_steps,
+                                  exp.episode_limit)
               for key, recs in records.items()}
     env = setup.get("env", exp.env) if isinstance(setup, Mapping) else exp.env
     summary = {"experiment": exp.name, "env": env, "runs": runs, "episodes": episodes,
@@ -772,7 +799,8 @@ def _report(exp: Experiment, summary: dict, plots: Sequence[str]) -> str:
     if any(a["runs"] < 2 for a in agents.values()):
         lines += ["", "† 1 run: no interval; [mean, mean] stands in its place."]
     lines.append("")
-    lines += _success_section(exp, agents, k) + _greedy_section(agents) + _reuse_section(agents)
+    lines += (_success_section(exp, agents, k) + _limit_section(exp, agents)
+              + _greedy_section(agents) + _reuse_section(agents))
     lines += ["## Agent names", "",
               agent_legend(list(agents), exp.agent_options or getattr(exp, "variants", None)),
               ""]
@@ -799,6 +827,30 @@ def _success_section(exp: Experiment, agents: dict, final: int) -> list[str]:
         n = a["runs"]
         lines.append(f"| {key} | {_ci(a['total_interactions'], n)} | "
                      f"{_pct_ci(a['success_rate'], n)} | {_pct_ci(a['final_success_rate'], n)} |")
+    return lines + [""]
+
+
+def _limit_section(exp: Experiment, agents: dict) -> list[str]:
+    rows = [(key, a) for key, a in agents.items() if "ended_reward" in a]
+    if not rows:
+        return []
+    limit = exp.episode_limit
+    lines = [f"## Episodes that reach the {limit:,}-step limit", "",
+             f"An episode that survives is cut at {limit:,} steps; the authors' agents never "
+             "reached the limit, ours do (a circle without a crash), and one such episode's "
+             f"reward (the speed at each of its {limit:,} steps) outweighs dozens of others, so "
+             "these episodes decide much of each run's mean. Here they are counted, and the "
+             "reward and steps per episode are given over the episodes that end before the "
+             "limit (each run's mean over those episodes, then the mean over runs [95% t "
+             "interval]; runs without one are left out). This split is ours, not a claim of "
+             "the paper.", "",
+             "| agent | limit episodes / run | runs with one | reward, episodes ending before "
+             "the limit | steps, the same episodes |", "|---|---|---|---|---|"]
+    for key, a in rows:
+        n = a["runs"]
+        lines.append(f"| {key} | {_ci(a['limit_episodes'], n)} | {a['runs_reaching_limit']} "
+                     f"of {n} | {_ci(a['ended_reward'], a['ended_runs'])} | "
+                     f"{_ci(a['ended_steps'], a['ended_runs'])} |")
     return lines + [""]
 
 

@@ -93,7 +93,10 @@ class Experiment:
     (``default_setup`` is run unless ``--config`` names another); ``variants`` define the keys
     that are other agents with changed parameters (``pi-r@constant``). ``success_steps``:
     where only reaching the goal ends an episode early, the world's episode limit; an episode
-    of fewer steps succeeded (``None``: the report gives no success rate). ``batched_runs``:
+    of fewer steps succeeded (``None``: the report gives no success rate). ``episode_limit``:
+    where an episode that survives is cut at a step limit the authors' agents never reached (the
+    car's 3,000), the limit: the report then splits the episodes that reach it from those that
+    end before it (``None``: no split). ``batched_runs``:
     whether its learners train many runs as one batch (the tabular agents) or one run at a
     time (the DQN), which decides how the runner cuts the runs into units.
 
@@ -116,6 +119,7 @@ class Experiment:
     variants: Mapping[str, Variant] = field(default_factory=dict)
     success_steps: int | None = None
     batched_runs: bool = True
+    episode_limit: int | None = None
     agent_options: Mapping[str, AgentOptions] = field(default_factory=dict)
     grid: Mapping[str, Any] | None = None
 
@@ -251,7 +255,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         reference="uql",
         plot_groups={"state-based vs rule-based": ("state-avoid", "rule-avoid", "bpa-r")},
         note="the authors do not print the car's runs and episodes; 30 x 300 is our default.",
-        setups=_tabular_setups(_CAR)),
+        setups=_tabular_setups(_CAR), episode_limit=3000),
     "robot": Experiment(
         name="robot", env=_ARENA, agents=("dqn", "npi-r", "bpa-r"),
         runs=5, episodes=500, reference="dqn",
