@@ -13,9 +13,13 @@
 ``run-R.pt`` (``kind`` ``dqn``, one per run)
     :meth:`agents.dqn.DQNAgent.save` checkpoints (``torch.save`` of state dicts), read with
     ``torch.load(..., weights_only=True)``: nothing but tensors and plain values is unpickled.
-    The robot's DQN and the generic one (:mod:`agents.generic_dqn`: a rollout names the env's
-    features by its profile, so an env whose features only a rule file names cannot be played
-    back).
+    The robot's DQN and the generic one (:mod:`agents.generic_dqn`).
+
+For an env that publishes no schema (gymnasium's CartPole-v1, whose features a rule file
+declares), ``agent.json`` also holds ``"features"``: the declaration of the features and
+actions the agent was trained with, in the rule language (``features { ... } actions
+{ ... }``), so the saved agent is played back on the same named features without the rule
+file.
 
 :func:`load_agent` reads a folder back (:class:`SavedAgent`); :func:`rollout` plays the saved
 policy greedily (the first best action; no exploration, no advice, no learning) and returns the
@@ -66,6 +70,8 @@ class SavedAgent:
     episodes: int
     config: dict
     q: np.ndarray | None = None
+    schema: FeatureSchema | None = None
+    """The features it was trained on, where the env publishes none (``None``: the env's)."""
 
     def row(self, run: int | None) -> int:
         """The index of run ``run`` among the saved runs (``None``: the first)."""
@@ -92,15 +98,22 @@ class Rollout:
 
 
 def save_description(folder, *, kind: str, env: str, agent: str, spec: dict, seed: int,
-                     runs, episodes: int, config: dict) -> Path:
-    """Write ``agent.json`` into ``folder`` (atomically); returns its path."""
+                     runs, episodes: int, config: dict,
+                     schema: FeatureSchema | None = None) -> Path:
+    """Write ``agent.json`` into ``folder`` (atomically); returns its path. ``schema``: the
+    features the agent was trained on where the env publishes none (see the module
+    docstring)."""
     if kind not in KINDS:
         raise ConfigError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    if schema is not None and not isinstance(schema, FeatureSchema):
+        raise ConfigError(f"schema must be a FeatureSchema or None, got {type(schema).__name__}")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     data = {"format": SAVE_FORMAT, "version": SAVE_VERSION, "kind": kind, "env": env,
             "agent": agent, "spec": spec, "seed": int(seed), "runs": [int(r) for r in runs],
             "episodes": int(episodes), "config": config}
+    if schema is not None:
+        data["features"] = schema.describe()
     path = folder / "agent.json"
     atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
     return path
@@ -171,7 +184,24 @@ def load_agent(folder) -> SavedAgent:
                 raise RuleError(f"run {run}'s checkpoint is missing", path=str(
                     dqn_checkpoint(folder, run)))
     return SavedAgent(folder, data["kind"], data["env"], data["agent"], int(data["seed"]),
-                      tuple(int(r) for r in runs), int(data["episodes"]), data["config"], q)
+                      tuple(int(r) for r in runs), int(data["episodes"]), data["config"], q,
+                      _saved_schema(data.get("features"), path))
+
+
+def _saved_schema(text, path: str) -> FeatureSchema | None:
+    """The ``"features"`` declaration of ``agent.json`` as a schema (``None`` when absent)."""
+    if text is None:
+        return None
+    if not isinstance(text, str):
+        raise RuleError(f"'features' must be a string (a features and actions declaration), "
+                        f"got {text!r}", path=path)
+    import rdr_advice
+
+    try:
+        return rdr_advice.loads(text).schema
+    except RuleError as err:
+        raise RuleError(f"'features' is not a features and actions declaration: "
+                        f"{err.message}", path=path) from None
 
 
 def _load_q(path: str, n_runs: int) -> np.ndarray:
@@ -212,7 +242,8 @@ def _rollout_q(saved: SavedAgent, row: int, episodes: int, seed: int) -> Rollout
                         path=os.path.join(saved.folder, "agent.json"))
     limit = saved.config.get("max_episode_steps")
     ids = [saved.runs[row] * 100_000 + k for k in range(episodes)]
-    env = make_batch_env(saved.env, ids, seed, max_episode_steps=limit, purpose="greedy")
+    env = make_batch_env(saved.env, ids, seed, max_episode_steps=limit, purpose="greedy",
+                         schema=saved.schema)
     try:
         schema = env.schema
         encoder = StateEncoder(schema)
@@ -264,7 +295,8 @@ def _dqn_agent(saved: SavedAgent, dqn, run: int):
     from .generic_dqn import build_dqn_run, env_schema
 
     try:
-        schema = env_schema(saved.env, named=True, kind="distil")
+        schema = saved.schema if saved.schema is not None else env_schema(
+            saved.env, named=True, kind="distil")
     except ConfigError as err:
         raise RuleError(f"cannot play the saved DQN: {err}",
                         path=os.path.join(saved.folder, "agent.json")) from None

@@ -271,10 +271,15 @@ def _save_agent(args, spec, result, episodes: int, learner: str) -> None:
     kind = "q-table" if learner == "tabular" else "dqn"
     if kind == "q-table":
         save_q_tables(args.save_agent, result.q, result.runs)
+    schema = None
+    if args.rules and _declares_features(args.env):  # the file names the env's features
+        from .. import load
+
+        schema = load(args.rules, env=args.env).schema
     save_description(args.save_agent, kind=kind, env=args.env, agent=args.agent,
                      spec={"kind": spec.kind, "user": spec.user, "advice": spec.advice},
                      seed=args.seed, runs=result.runs, episodes=episodes,
-                     config=result.info["config"])
+                     config=result.info["config"], schema=schema)
     print(f"saved the agent to {args.save_agent}")
 
 
