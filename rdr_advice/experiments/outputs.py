@@ -669,7 +669,8 @@ def _fmt_int(x: float) -> str:
 def _num(x: float) -> str:
     if abs(x) >= 1000:
         return f"{x:,.0f}"
-    return f"{x:.1f}"
+    text = f"{x:.1f}"
+    return "0.0" if text == "-0.0" else text  # -0.04 (a t interval's end) is no "-0.0"
 
 
 def _ci(value: dict, runs: int) -> str:
