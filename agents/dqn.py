@@ -550,11 +550,12 @@ class DQNAgent:
         feats = info.get("features") if isinstance(info, dict) else None
         columns = ({name: np.array([value]) for name, value in feats.items()}
                    if feats else None)
-        return States(1, features=columns, vector=self._vector(frame) if vector else None)
+        return States(1, features=columns, vector=self.vector_of(frame) if vector else None)
 
-    def _vector(self, obs: np.ndarray) -> np.ndarray:
+    def vector_of(self, obs: np.ndarray) -> np.ndarray:
         """The cluster models' ``(1, d)`` view of one observation: an image's
-        :func:`cluster_vectors`, a vector scaled to ``[0, 1]`` where its ranges are finite."""
+        :func:`cluster_vectors`, a vector scaled to ``[0, 1]`` where its ranges are finite
+        (what k-means is fitted on and looked up with)."""
         if self.images:
             return cluster_vectors(obs[None], self.cluster_features, self.image_downsample)
         offset, scale = self._vector_scale

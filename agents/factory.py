@@ -146,6 +146,13 @@ def build_user(env_id: str, spec: AgentSpec, *, actions: Sequence[str],
         rule_user = RuleUser(kb, profile)
         if spec.kind == "rule":
             return rule_user
+        from rdr_advice.profiles import profile_for
+
+        if profile_for(env_id).oracle is None:
+            raise ConfigError(f"the broad agent's state-based half needs the env's oracle (a "
+                              f"profile with one); {env_id} has none, so its rules are all the "
+                              "trainer knows: use the rule agent (or bpa, whose clusters take "
+                              "the rule file's knowledge)")
         return RulesThenStates(rule_user, StateUser(oracle_for_env(env_id, tuple(actions)),
                                                     profile, spec.advice))
     if spec.knowledge is not None or rules_path is not None:
@@ -156,15 +163,18 @@ def build_user(env_id: str, spec: AgentSpec, *, actions: Sequence[str],
 
 
 def trainer_states(env_id: str, runs: Sequence[int], seed: int, *, steps: int,
-                   epsilon: float = 0.1, max_episode_steps: int | None = None
-                   ) -> list[np.ndarray]:
+                   epsilon: float = 0.1, max_episode_steps: int | None = None,
+                   schema=None, oracle=None) -> list[np.ndarray]:
     """Per run, ``steps`` normalised state vectors visited while the oracle drives (with
-    ``epsilon`` random actions) the run's own trainer environment."""
+    ``epsilon`` random actions) the run's own trainer environment. ``oracle``: the env's
+    (default) or another, such as a rule file's :class:`KnowledgeOracle`; ``schema``: the
+    features of an env that publishes none (a rule file's)."""
     env = make_batch_env(env_id, runs, seed, max_episode_steps=max_episode_steps,
-                         purpose="trainer")
+                         purpose="trainer", schema=schema)
     try:
         encoder = StateEncoder(env.schema)
-        oracle = oracle_for_env(env_id, env.schema.actions)
+        if oracle is None:
+            oracle = oracle_for_env(env_id, env.schema.actions)
         n_actions = len(env.schema.actions)
         streams = RunStreams(seed, 2, runs=runs, purpose="trainer")
         raw = env.reset()
@@ -219,7 +229,7 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
         valid = ", ".join(levels_for_env(env_id)) or "none"
         raise ConfigError(f"knowledge level {spec.knowledge!r} is not defined for {env_id} "
                           f"(levels: {valid})")
-    schema = _declared_schema(env_id, rules_path)
+    schema = declared = _declared_schema(env_id, rules_path)
     env = make_batch_env(env_id, runs, seed, max_episode_steps=config.max_episode_steps,
                          render_mode=render_mode, schema=schema)
     try:
@@ -249,7 +259,8 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
                                              n_init=cfg.n_init)
                 sample = trainer_states(env_id, runs, seed, steps=cfg.trainer_steps,
                                         epsilon=cfg.trainer_epsilon,
-                                        max_episode_steps=config.max_episode_steps)
+                                        max_episode_steps=config.max_episode_steps,
+                                        schema=declared, oracle=getattr(user, "oracle", None))
                 cluster_model.fit(sample, [run_int_seed(seed, r, "clusters") for r in runs])
             model = cluster_model if spec.kind == "bpa" else BroadAdvice(RuleAdvice(R, schema),
                                                                           cluster_model)

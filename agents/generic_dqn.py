@@ -14,7 +14,17 @@ uql                none                          none                           
 non-persistent     :class:`NoAdvice`             state-based: the rule file's knowledge  --
                                                  limited to where it concludes
 rule               :class:`RuleAdvice`           rule-based (hands over its rules)       psi 0.8
+bpa                k-means clusters              state-based (silent on covered          psi 0.8
+                                                 clusters), as non-persistent
 =================  ============================  ======================================  =====
+
+The bpa agent (broad-persistent advice, [SEN]) keeps each piece of advice for the k-means
+cluster of its state: k-means (the profile's ``cluster_config``, see
+:class:`agents.factory.ClusterConfig`) is fitted per run on the DQN's own view of
+``trainer_steps`` states (:meth:`~agents.dqn.DQNAgent.vector_of`: the vector scaled by its
+finite ranges) visited while the user's oracle drives a copy of the env, with
+``trainer_epsilon`` random actions (the run's ``"trainer"`` stream; k-means seeded by the run's
+``"clusters"`` seed).
 
 The users' knowledge is the rule file (``rules_path``, ``--rules FILE``), because a default
 profile has no oracle; a profile with an oracle serves the non-persistent agent without one.
@@ -39,18 +49,21 @@ from __future__ import annotations
 from collections.abc import Mapping
 from types import MappingProxyType
 
-from rdr_advice.advice import RuleAdvice
+import numpy as np
+
+from rdr_advice.advice import INFORMATIVE, KMeansAdvice, RuleAdvice, States
 from rdr_advice.agent_names import AgentSpec
 from rdr_advice.errors import ConfigError, did_you_mean
 from rdr_advice.ppr import PPRConfig
 from rdr_advice.profiles import DQN_LEARNERS as PROFILE_DQN_LEARNERS
 
 from .dqn import DQNAgent, DQNConfig, RunAfterRun
-from .factory import _declared_schema, build_user, observation_kind
+from .factory import _declared_schema, build_user, cluster_config, observation_kind
+from .streams import RunStreams, run_int_seed
 
 __all__ = ["DQN_LEARNERS", "LEARNER_NETWORKS", "NATURE_MIN_SIZE", "GENERIC_DQN",
            "GENERIC_KINDS", "generic_dqn_config", "make_generic_env", "env_schema",
-           "build_dqn_run", "build_generic_dqn"]
+           "build_dqn_run", "build_generic_dqn", "trainer_vectors"]
 
 #: the profiles' generic DQN learners
 DQN_LEARNERS = PROFILE_DQN_LEARNERS
@@ -65,7 +78,7 @@ GENERIC_DQN = MappingProxyType({
     "target_update_every": 500, "train_every": 4, "epsilon_start": 1.0, "epsilon_end": 0.05,
     "epsilon_decay_steps": 10_000, "gamma": 0.99, "reward_scale": 1.0})
 #: the agent kinds the generic DQN trains (the others need an oracle or a cell table)
-GENERIC_KINDS = ("uql", "non-persistent", "rule")
+GENERIC_KINDS = ("uql", "non-persistent", "rule", "bpa")
 
 
 def generic_dqn_config(env_id: str, learner: str, config: DQNConfig | Mapping | None = None,
@@ -187,12 +200,54 @@ def build_dqn_run(env_id: str, spec: AgentSpec, *, seed: int, run: int, config: 
                    else tuple(f"a{k}" for k in range(int(env.action_space.n))))
         user = build_user(env_id, spec, actions=actions, accuracy=accuracy,
                           availability=availability, rules_path=rules_path)
-        model = RuleAdvice(1, named) if spec.kind == "rule" else None
-        return DQNAgent(env, seed=seed, run=run, config=config, advice_model=model, user=user,
-                        ppr=ppr, log_interactions=log_interactions, greedy_env=make)
+        clusters = cluster_config(env_id) if spec.kind == "bpa" else None
+        if spec.kind == "rule":
+            model = RuleAdvice(1, named)
+        elif clusters is not None:
+            model = KMeansAdvice(1, clusters.n_clusters, len(actions), INFORMATIVE,
+                                 n_init=clusters.n_init)
+        else:
+            model = None
+        agent = DQNAgent(env, seed=seed, run=run, config=config, advice_model=model, user=user,
+                         ppr=ppr, log_interactions=log_interactions, greedy_env=make)
+        if clusters is not None:
+            vectors = trainer_vectors(agent, make, user.oracle, seed=seed, run=run,
+                                      steps=clusters.trainer_steps,
+                                      epsilon=clusters.trainer_epsilon)
+            model.fit_run(0, vectors, run_int_seed(seed, run, "clusters"))
+        return agent
     except BaseException:
         env.close()
         raise
+
+
+def trainer_vectors(agent: DQNAgent, make, oracle, *, seed: int, run: int, steps: int,
+                    epsilon: float) -> np.ndarray:
+    """``(steps, d)`` cluster vectors (``agent.vector_of``) of the states visited while
+    ``oracle`` drives a fresh env from ``make()``, with a uniformly random action with
+    probability ``epsilon`` and where the oracle has no advice (the run's ``"trainer"``
+    stream; the env first reset with the run's ``"trainer"`` seed; episodes restart at their
+    end)."""
+    env = make()
+    try:
+        n_actions = int(env.action_space.n)
+        streams = RunStreams(seed, 2, runs=[run], purpose="trainer")
+        obs, info = env.reset(seed=run_int_seed(seed, run, "trainer"))
+        out = []
+        for _ in range(steps):
+            out.append(agent.vector_of(obs)[0])
+            u = streams.next()[0]
+            features = info.get("features") or {}
+            advised = int(oracle.actions(States(1, features={
+                name: np.array([value]) for name, value in features.items()}))[0])
+            action = (min(int(u[1] * n_actions), n_actions - 1)
+                      if u[0] < epsilon or advised < 0 else advised)
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                obs, info = env.reset()
+        return np.asarray(out, dtype=np.float64)
+    finally:
+        env.close()
 
 
 def build_generic_dqn(env_id: str, spec: AgentSpec, *, seed: int, runs=1, learner: str,

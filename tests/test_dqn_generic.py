@@ -112,6 +112,45 @@ def test_the_state_based_user_of_a_rule_file_advises_the_dqn(tmp_path):
     assert all(int(r["reuses"]) == 0 for r in rows)
 
 
+def test_the_bpa_agent_keeps_advice_per_cluster_fitted_on_the_trainers_states(tmp_path):
+    import dataclasses
+
+    import rdr_advice
+    from agents.generic_dqn import build_dqn_run, generic_dqn_config, trainer_vectors
+    from rdr_advice.advice import KMeansAdvice
+
+    argv = ["--env", "CartPole-v1", "--learner", "dqn-mlp", "--agent", "bpa-r", "--rules",
+            CARTPOLE_RULES, "--episodes", "4"]
+    code, out = _train(tmp_path, "bpa", *argv)
+    assert code == 0
+    rows = _episodes(out)
+    assert sum(int(r["interactions"]) for r in rows) > 0
+    assert sum(int(r["reuses"]) for r in rows) > 0  # stored advice followed in its clusters
+    code, again = _train(tmp_path, "bpa-again", *argv)
+    assert (again / "episodes.csv").read_text() == (out / "episodes.csv").read_text()
+    # the clusters are k-means of the DQN's own view of states the rule file's trainer visits
+    schema = rdr_advice.load(CARTPOLE_RULES).schema
+    config = dataclasses.replace(generic_dqn_config("CartPole-v1", "dqn-mlp"),
+                                 learning_starts=10_000)
+    agent = build_dqn_run("CartPole-v1", resolve_agent("bpa-r"), seed=3, run=0, config=config,
+                          rules_path=CARTPOLE_RULES, schema=schema)
+    try:
+        assert isinstance(agent.advice_model, KMeansAdvice)
+        centers = agent.advice_model.centers
+        assert centers is not None and centers.shape == (1, 24, 4)
+        sample = trainer_vectors(agent, lambda: _cartpole(schema), agent.user.oracle, seed=3,
+                                 run=0, steps=200, epsilon=0.1)
+        assert sample.shape == (200, 4) and (sample >= 0).all() and (sample <= 1).all()
+    finally:
+        agent.close()
+
+
+def _cartpole(schema):
+    from agents.generic_dqn import make_generic_env
+
+    return make_generic_env("CartPole-v1", schema)
+
+
 def test_an_image_env_trains_the_cnn_dqn(tmp_path):
     code, out = _train(tmp_path, "image", "--env", IMAGE_ENV, "--agent", "uql",
                        "--episodes", "3", "--save-agent", str(tmp_path / "saved"))
@@ -134,13 +173,13 @@ def test_an_image_env_trains_the_cnn_dqn(tmp_path):
      "learner dqn-cnn takes images; CartPole-v1's observations are vectors of shape (4,)"),
     (["--env", "Acrobot-v1", "--learner", "tabular"], "takes at most 4 dims"),
     (["--env", "CartPole-v1", "--learner", "dqn"], "did you mean 'dqn-mlp'?"),
-    (["--env", "CartPole-v1", "--learner", "dqn-mlp", "--agent", "bpa-r", "--rules",
+    (["--env", "CartPole-v1", "--learner", "dqn-mlp", "--agent", "pi-r", "--rules",
       CARTPOLE_RULES], "does not run on the generic DQN"),
     (["--env", "Acrobot-v1", "--agent", "uql", "--log-states", "5", "--out", "unused"],
      "the tabular learner (not dqn-mlp on Acrobot-v1)"),
     (["--env", IMAGE_ENV, "--agent", "npi-r"], "images without named features"),
 ], ids=["tabular on images", "mlp on images", "cnn on vectors", "tabular on 6 dims",
-        "unknown learner", "bpa", "log-states", "advice on images"])
+        "unknown learner", "persistent", "log-states", "advice on images"])
 def test_a_learner_that_does_not_fit_is_an_error_exit_2(argv, message, capsys):
     base = ["train", "--agent", "uql", "--episodes", "1", "--no-progress"]
     assert main(base + argv) == 2

@@ -169,3 +169,23 @@ def test_train_on_cartpole_without_features_says_to_declare_them(capsys):
     assert main(["train", "--env", "CartPole-v1", "--agent", "uql", "--episodes", "1"]) == 2
     err = capsys.readouterr().err
     assert "feature 'x1'" in err and "--rules FILE" in err
+
+
+@needs_named_features
+def test_the_tabular_bpa_agent_on_cartpole_clusters_the_rule_files_trainer(tmp_path, capsys):
+    import csv
+
+    from rdr_advice.cli import main
+
+    rules = str(ROOT / "examples" / "cartpole.rdr")
+    out = tmp_path / "bpa"
+    assert main(["train", "--env", "CartPole-v1", "--agent", "bpa-r", "--rules", rules,
+                 "--episodes", "5", "--seed", "2", "--out", str(out)]) == 0
+    with open(out / "episodes.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert sum(int(r["interactions"]) for r in rows) > 0
+    assert sum(int(r["reuses"]) for r in rows) > 0
+    # the broad agent's state-based half needs an oracle, which CartPole-v1 has not
+    assert main(["train", "--env", "CartPole-v1", "--agent", "broad", "--rules", rules,
+                 "--episodes", "1"]) == 2
+    assert "the broad agent's state-based half needs the env's oracle" in capsys.readouterr().err

@@ -334,8 +334,7 @@ def _interactive_dqn(args, spec, ppr, learner: str, session, pauses, history, co
     ``rgb_array`` rendering where it has one."""
     from agents.dqn import DQNAgent
     from agents.factory import observation_kind
-    from agents.generic_dqn import (GENERIC_KINDS, env_schema, generic_dqn_config,
-                                    make_generic_env)
+    from agents.generic_dqn import env_schema, generic_dqn_config, make_generic_env
 
     from ..advice import INFORMATIVE, NoAdvice, RuleAdvice
     from ..errors import ConfigError
@@ -344,7 +343,7 @@ def _interactive_dqn(args, spec, ppr, learner: str, session, pauses, history, co
     from ..wrappers import schema_of
 
     env_id = args.env
-    if spec.kind not in GENERIC_KINDS or not spec.assisted:
+    if spec.kind not in ("rule", "non-persistent"):
         raise ConfigError(f"train --interactive with the {learner} learner trains the rule and "
                           f"non-persistent agents, not {args.agent!r}")
     kind, shape = observation_kind(env_id)
