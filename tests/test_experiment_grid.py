@@ -252,3 +252,22 @@ def test_a_grid_agent_trains_as_the_paper_s_agent_of_the_same_settings():
     [tuned] = plan_units(exp, ("tuned",), 1, 4, 5, 1, None, {"tuned": [0]})
     assert exp.agent_options["tuned"].ppr == {"psi": 0.5}
     assert run_unit(tuned)[0].steps != paper[0].steps  # its own PPR, over [ppr]
+
+
+def test_a_grid_on_a_dqn_env_trains_the_dqn_one_run_per_unit(tmp_path, capsys):
+    pytest.importorskip("torch")
+    from .kb_examples import ACROBOT
+
+    path = write_grid(tmp_path, 'env = "Acrobot-v1"\nruns = 2\nepisodes = 1\n'
+                                'rules = "acrobot.rdr"\n[agents]\nuql = "uql"\nbpa = "bpa-r"\n')
+
+    (tmp_path / "acrobot.rdr").write_text(ACROBOT + "rule swing: if speed1 > 0 then "
+                                                    "torque_right\n")
+    status, err = run_cli(capsys, path, "--out", tmp_path / "out", "--runs", "2", "--episodes",
+                          "1", "--no-plots", "--no-progress", "--jobs", "2")
+    assert status == 0, err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["grid"]["learner"] == "dqn-mlp"
+    assert summary["agents"]["bpa"]["interactions"] > 0
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "- `uql`: unassisted DQN (no advice), the baseline" in report

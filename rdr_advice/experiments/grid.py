@@ -441,13 +441,15 @@ def _missing(spec, has_rules: bool, profile) -> str | None:
         return (f"names the knowledge level {spec.knowledge!r}, which {profile.env_id!r} does "
                 f"not define (levels: {levels})")
     no_oracle = profile.oracle is None
-    if spec.kind in ("bpa", "broad") and no_oracle:
-        return (f"needs the oracle of a simulated user, and the profile of {profile.env_id!r} "
-                "has none; use a rule or state-based agent with rules = FILE")
+    if spec.kind == "broad" and no_oracle:
+        return (f"needs the oracle of a simulated user for its state-based half, and the "
+                f"profile of {profile.env_id!r} has none; use a rule or bpa agent with "
+                "rules = FILE")
     if spec.kind == "rule" and not has_rules and spec.knowledge is None and not profile.levels:
         return (f"needs knowledge: {profile.env_id!r} has no knowledge levels; give rules = "
                 "FILE")
-    if spec.kind in _STATE_KINDS and not has_rules and spec.knowledge is None and no_oracle:
+    if (spec.kind in _STATE_KINDS or spec.kind == "bpa") and not has_rules \
+            and spec.knowledge is None and no_oracle:
         return (f"needs a simulated user's knowledge: the profile of {profile.env_id!r} has no "
                 "oracle; give rules = FILE")
     return None

@@ -582,7 +582,8 @@ def _user(spec) -> str:
             f"{100 * profile.availability:.4g}%)")
 
 
-def describe_agent(key: str, variants: Mapping | None = None) -> str:
+def describe_agent(key: str, variants: Mapping | None = None, *,
+                   learner: str | None = None) -> str:
     """What an agent key means, derived from its parts (:mod:`rdr_advice.agent_names`): the
     kind, the advice type and the user.
 
@@ -590,7 +591,8 @@ def describe_agent(key: str, variants: Mapping | None = None) -> str:
     ``variants``) defines it, its ``label`` is added; otherwise ``NAME`` is read as a PPR
     schedule when it is one of :mod:`rdr_advice.ppr`'s, else named as a variant. ``variants``
     may be a grid's ``agent_options`` too (:class:`~.spec.AgentOptions`, any key): the agent is
-    described from its ``spec``, then its ``label``.
+    described from its ``spec``, then its ``label``. ``learner``: a grid's learner (a DQN's
+    ``uql`` is the unassisted DQN).
 
     >>> describe_agent("pi-r@constant")                            # doctest: +ELLIPSIS
     'persistent informative advice, kept per state and reused through PPR, from the realistic ...'
@@ -599,7 +601,8 @@ def describe_agent(key: str, variants: Mapping | None = None) -> str:
     variant = (variants or {}).get(key)
     if isinstance(variant, AgentOptions):
         label = variant.label
-        return _describe_spec(variant.spec, variant.agent) + (f"; {label}" if label else "")
+        return (_describe_spec(variant.spec, variant.agent, learner)
+                + (f"; {label}" if label else ""))
     if variant is not None:
         base = getattr(variant, "base", key.partition("@")[0])
         label = getattr(variant, "label", "")
@@ -620,9 +623,10 @@ def _describe_base(base: str) -> str:
     return _describe_spec(spec, base)
 
 
-def _describe_spec(spec, base: str) -> str:
+def _describe_spec(spec, base: str, learner: str | None = None) -> str:
     if spec.kind == "uql":
-        return ("unassisted DQN (no advice), the baseline" if base == "dqn"
+        dqn = base == "dqn" or (learner is not None and learner != "tabular")
+        return ("unassisted DQN (no advice), the baseline" if dqn
                 else "unassisted Q-learning (no advice), the baseline")
     if spec.kind == "non-persistent":
         return f"non-persistent {spec.advice} advice, used on its own step only, from {_user(spec)}"
@@ -651,11 +655,12 @@ def _rule_user(spec) -> str:
     return "a rule-based " + _user(spec).removeprefix("the ")
 
 
-def agent_legend(keys: Sequence[str], variants: Mapping | None = None) -> str:
+def agent_legend(keys: Sequence[str], variants: Mapping | None = None, *,
+                 learner: str | None = None) -> str:
     """The report's legend: how short names are built, then one line per key
     (:func:`describe_agent`, with an experiment's ``variants``)."""
     lines = [_LETTERS, ""]
-    lines += [f"- `{key}`: {describe_agent(key, variants)}" for key in keys]
+    lines += [f"- `{key}`: {describe_agent(key, variants, learner=learner)}" for key in keys]
     return "\n".join(lines)
 
 
@@ -803,7 +808,8 @@ def _report(exp: Experiment, summary: dict, plots: Sequence[str]) -> str:
     lines += (_success_section(exp, agents, k) + _limit_section(exp, agents)
               + _greedy_section(agents) + _reuse_section(agents))
     lines += ["## Agent names", "",
-              agent_legend(list(agents), exp.agent_options or getattr(exp, "variants", None)),
+              agent_legend(list(agents), exp.agent_options or getattr(exp, "variants", None),
+                           learner=(exp.grid or {}).get("learner")),
               ""]
     if plots:
         lines += ["Plots (mean over runs with a 95% band): " + ", ".join(f"`{p}`" for p in plots)
