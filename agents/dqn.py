@@ -115,7 +115,7 @@ from .networks import (ACTIVATIONS, IMAGE_SHAPE, NETWORKS, VECTOR_NETWORKS, buil
                        frames_to_tensor, unit_scale, vectors_to_tensor)
 from .progress import progress_bar
 from .replay import ReplayBatch, ReplayBuffer
-from .streams import RunStreams, run_int_seed, run_seed_sequence
+from .streams import RunStreams, run_ids, run_int_seed, run_seed_sequence
 from .tabular import TrainingResult
 
 torch = require("torch", extra="dqn", purpose="the robot's DQN")
@@ -1127,7 +1127,7 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
     if rules_path is not None:
         raise ConfigError("--rules does not apply to the domestic robot: its user is the "
                           "planner on the known map")
-    runs = _run_ids(runs)
+    runs = run_ids(runs)
     config = _robot_config(config)
     overrides = {}
     if ppr is not None:
@@ -1148,18 +1148,6 @@ def train_robot(key: str | AgentSpec, *, seed: int, runs: int | Sequence[int] = 
                                                 greedy_every=greedy_every)
 
 
-def _run_ids(runs) -> tuple[int, ...]:
-    """``runs`` (R, or the run ids) as a tuple of run ids."""
-    if is_int(runs):
-        if runs < 1:
-            raise ConfigError(f"runs must be a positive int, got {runs}")
-        return tuple(range(int(runs)))
-    out = tuple(int(r) for r in runs)
-    if not out:
-        raise ConfigError("training needs at least one run")
-    return out
-
-
 class RunAfterRun:
     """Runs of one-run :class:`DQNAgent` s trained one after the other, as one learner of the
     :class:`~agents.protocol.Agent` protocol: :meth:`train` builds each run's agent with
@@ -1178,7 +1166,7 @@ class RunAfterRun:
         if not callable(make):
             raise ConfigError(f"make must be a function of a run id, got {make!r}")
         self.make = make
-        self.runs = _run_ids(runs)
+        self.runs = run_ids(runs)
         self.log_interactions = bool(log_interactions)
         self.save_dir = save_dir
         self._trained = False

@@ -53,13 +53,12 @@ def run_unit(unit: Unit, progress: Callable[[int], None] | None = None) -> list[
 
 def _build(unit: Unit, spec: AgentSpec, ppr: PPRConfig,
            options: AgentOptions | None = None) -> Agent:
-    """The learner of one unit: :func:`agents.factory.build_agent` where it exists (it picks
-    the learner by the env's profile), else the tabular agent; ``options`` (a grid's key) gives
-    the user's rule file, accuracy and availability."""
-    from . import factory
+    """The learner of one unit: :func:`agents.factory.build_agent` (it picks the learner by
+    the env's profile); ``options`` (a grid's key) gives the user's rule file, accuracy and
+    availability."""
+    from .factory import build_agent
 
-    build = getattr(factory, "build_agent", factory.build_tabular_agent)
-    return build(unit.env, spec, seed=unit.seed, runs=unit.runs, ppr=ppr,
+    return build_agent(unit.env, spec, seed=unit.seed, runs=unit.runs, ppr=ppr,
                  rules_path=getattr(options, "rules", None),
                  accuracy=getattr(options, "accuracy", None),
                  availability=getattr(options, "availability", None))

@@ -58,7 +58,7 @@ from rdr_advice.users import (KnowledgeOracle, RulesThenStates, RuleUser, StateU
                               levels_for_env, load_knowledge, oracle_for_env, preset)
 
 from .batch_env import make_batch_env
-from .streams import RunStreams, run_int_seed
+from .streams import RunStreams, run_ids, run_int_seed
 from .tabular import QLearningConfig, TabularAgent, paper_config
 
 __all__ = ["ClusterConfig", "cluster_config", "build_tabular_agent", "build_user",
@@ -219,11 +219,7 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
     ``render_mode="rgb_array"``: the agent's ``env.frame(run)`` draws the current state."""
     if not isinstance(spec, AgentSpec):
         raise ConfigError(f"spec must be an AgentSpec, got {type(spec).__name__}")
-    if isinstance(runs, (int, np.integer)) and not isinstance(runs, bool):
-        if runs < 1:
-            raise ConfigError(f"runs must be a positive int, got {runs}")
-        runs = tuple(range(int(runs)))
-    runs = tuple(int(r) for r in runs)
+    runs = run_ids(runs)
     config = config if config is not None else paper_config(env_id)
     if spec.knowledge is not None and spec.knowledge not in levels_for_env(env_id):
         valid = ", ".join(levels_for_env(env_id)) or "none"

@@ -21,7 +21,7 @@ import numpy as np
 from rdr_advice.checks import is_int, positive_int
 from rdr_advice.errors import ConfigError
 
-__all__ = ["RunStreams", "run_seed_sequence", "run_int_seed", "PURPOSES"]
+__all__ = ["run_ids", "RunStreams", "run_seed_sequence", "run_int_seed", "PURPOSES"]
 
 #: the independent streams of one run, by purpose (the second element of the spawn key)
 PURPOSES = {"agent": 0, "env": 1, "clusters": 2, "trainer": 3, "greedy": 4}
@@ -95,3 +95,16 @@ class RunStreams:
         for i, gen in enumerate(self.generators):
             gen.random(out=self._buffer[i])
         self._pos = 0
+
+
+def run_ids(runs) -> tuple[int, ...]:
+    """``runs`` (R, or the run ids) as a tuple of run ids: ``0 .. R-1`` for an int R >= 1;
+    :class:`ConfigError` for R < 1 or no run ids."""
+    if is_int(runs):
+        if runs < 1:
+            raise ConfigError(f"runs must be a positive int, got {runs}")
+        return tuple(range(int(runs)))
+    out = tuple(int(r) for r in runs)
+    if not out:
+        raise ConfigError("training needs at least one run")
+    return out
