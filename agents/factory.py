@@ -277,17 +277,18 @@ def build_tabular_agent(env_id: str, spec: AgentSpec, *, seed: int,
 def observation_kind(env_id: str) -> tuple[str, tuple[int, ...]]:
     """``("image", shape)`` for an ``(h, w, c)`` observation of ``env_id``, ``("vector",
     shape)`` for a 1-D ``Box`` or a ``Discrete`` one (shape ``(1,)``), ``("other", shape)``
-    otherwise; reads the spaces of one ``gymnasium.make(env_id)``."""
+    otherwise; reads the spaces of one ``gymnasium.make(env_id)``
+    (:func:`rdr_advice.environments.spaces`, made once per id)."""
     import gymnasium
 
+    from rdr_advice.environments import spaces
     from rdr_advice.profiles import profile_for
 
-    profile_for(env_id)  # registers the env's gymnasium id
-    env = gymnasium.make(env_id)
-    try:
-        space = env.observation_space
-    finally:
-        env.close()
+    found = spaces(env_id)
+    if found is None:  # not a gymnasium id: the same errors as before, raised here
+        profile_for(env_id)  # ProfileError naming the registered ids
+        gymnasium.make(env_id)  # gymnasium's own (a registered profile of no gymnasium id)
+    space = found[0]
     if isinstance(space, gymnasium.spaces.Discrete):
         return "vector", (1,)
     shape = tuple(int(d) for d in (getattr(space, "shape", None) or ()))

@@ -16,7 +16,7 @@ from .errors import RuleError
 from .profiles import ProfileError, profile_for
 from .schema import FeatureSchema
 
-__all__ = ["schema_for_env", "published_schema", "own_schema", "space_sizes"]
+__all__ = ["schema_for_env", "published_schema", "own_schema", "spaces", "space_sizes"]
 
 
 def schema_for_env(env_id: str) -> FeatureSchema:
@@ -75,26 +75,46 @@ def _unwrapped_schema(env_id: str) -> FeatureSchema | None:
     return schema if isinstance(schema, FeatureSchema) else None
 
 
-@lru_cache(maxsize=None)
-def space_sizes(env_id: str) -> tuple[int | None, int | None]:
-    """``(dims, actions)`` of a gymnasium env: the number of values of its 1-D ``Box`` (or
-    ``Discrete``: 1) observation and of its ``Discrete`` actions, each ``None`` for another
-    kind of space and both ``None`` for an id gymnasium does not know. What a rule file that
-    declares an env's features must match: one feature per value, one action per action."""
-    import gymnasium
-    from gymnasium import spaces
+_spaces: dict = {}
 
-    if env_id not in gymnasium.registry:
+
+def spaces(env_id: str):
+    """``(observation_space, action_space)`` of one ``gymnasium.make(env_id)``, made once per
+    id (after its profile is looked up, which registers the project's gymnasium ids); ``None``
+    for an id gymnasium does not know (not cached: it may be registered later)."""
+    import gymnasium
+
+    if env_id not in _spaces:
+        try:
+            profile_for(env_id)
+        except ProfileError:
+            pass
+        if env_id not in gymnasium.registry:
+            return None
+        env = gymnasium.make(env_id)
+        try:
+            _spaces[env_id] = (env.observation_space, env.action_space)
+        finally:
+            env.close()
+    return _spaces[env_id]
+
+
+def space_sizes(env_id: str) -> tuple[int | None, int | None]:
+    """``(dims, actions)`` of a gymnasium env (:func:`spaces`): the number of values of its
+    1-D ``Box`` (or ``Discrete``: 1) observation and of its ``Discrete`` actions, each ``None``
+    for another kind of space and both ``None`` for an id gymnasium does not know. What a rule
+    file that declares an env's features must match: one feature per value, one action per
+    action."""
+    from gymnasium import spaces as kinds
+
+    found = spaces(env_id)
+    if found is None:
         return None, None
-    env = gymnasium.make(env_id)
-    try:
-        obs, act = env.observation_space, env.action_space
-    finally:
-        env.close()
-    if isinstance(obs, spaces.Discrete):
+    obs, act = found
+    if isinstance(obs, kinds.Discrete):
         dims = 1
-    elif isinstance(obs, spaces.Box) and len(obs.shape) == 1:
+    elif isinstance(obs, kinds.Box) and len(obs.shape) == 1:
         dims = int(obs.shape[0])
     else:
         dims = None
-    return dims, (int(act.n) if isinstance(act, spaces.Discrete) else None)
+    return dims, (int(act.n) if isinstance(act, kinds.Discrete) else None)
