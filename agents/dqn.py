@@ -102,7 +102,7 @@ from rdr_advice.advice import (INFORMATIVE, AdviceModel, KMeansAdvice, NoAdvice,
 from rdr_advice.advised import AdvisedStep
 from rdr_advice.agent_names import PRESET_NAMES, AgentSpec, resolve_agent, short_name
 from rdr_advice.checks import is_int, is_number, positive_int
-from rdr_advice.errors import ConfigError, PathError, did_you_mean
+from rdr_advice.errors import ConfigError, PathError, suggestion
 from rdr_advice.extras import require
 from rdr_advice.ppr import PPR, PPRConfig
 from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
@@ -202,8 +202,7 @@ class DQNConfig:
     def __post_init__(self) -> None:
         known = (*NETWORKS, *VECTOR_NETWORKS)
         if self.network not in known:
-            hint = did_you_mean(str(self.network), known)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(str(self.network), known)
             raise ConfigError(f"unknown network {self.network!r} (networks: "
                               f"{', '.join(known)}){extra}")
         if self.activation not in ACTIVATIONS:
@@ -909,8 +908,7 @@ class RobotConfig:
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.env_id not in ROBOT_ENVS:
-            hint = did_you_mean(str(self.env_id), ROBOT_ENVS)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(str(self.env_id), ROBOT_ENVS)
             raise ConfigError(f"the robot's env_id must be one of {', '.join(ROBOT_ENVS)}, got "
                               f"{self.env_id!r}{extra}")
         if self.random_layout and self.env_id != ROBOT_ENV:
@@ -950,8 +948,7 @@ ROBOT_SETUPS: dict[str, RobotConfig] = {"ours": RobotConfig(), "paper": PAPER_RO
 def robot_setup(name: str, *, k: int | None = None) -> RobotConfig:
     """The named set-up of :data:`ROBOT_SETUPS`, with k-means' ``k`` replaced when given."""
     if name not in ROBOT_SETUPS:
-        hint = did_you_mean(str(name), ROBOT_SETUPS)
-        extra = f"; did you mean {hint!r}?" if hint else ""
+        hint, extra = suggestion(str(name), ROBOT_SETUPS)
         raise ConfigError(f"unknown robot set-up {name!r} (set-ups: "
                           f"{', '.join(ROBOT_SETUPS)}){extra}")
     config = ROBOT_SETUPS[name]

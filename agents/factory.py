@@ -52,7 +52,7 @@ import numpy as np
 from rdr_advice.advice import (EVALUATIVE, BroadAdvice, KMeansAdvice, OnlineClusterAdvice,
                                RuleAdvice, StateEncoder, States, StateTable)
 from rdr_advice.agent_names import PRESET_NAMES, AgentSpec
-from rdr_advice.errors import ConfigError, did_you_mean
+from rdr_advice.errors import ConfigError, suggestion
 from rdr_advice.ppr import PPRConfig
 from rdr_advice.users import (KnowledgeOracle, RulesThenStates, RuleUser, StateUser, UserProfile,
                               levels_for_env, load_knowledge, oracle_for_env, preset)
@@ -306,8 +306,7 @@ def check_learner(env_id: str, learner: str, *, chosen: bool = False) -> None:
     from rdr_advice.profiles import LEARNERS, TABULAR_MAX_DIMS
 
     if learner not in LEARNERS:
-        hint = did_you_mean(str(learner), LEARNERS)
-        extra = f"; did you mean {hint!r}?" if hint else ""
+        hint, extra = suggestion(str(learner), LEARNERS)
         raise ConfigError(f"unknown learner {learner!r} (learners: {', '.join(LEARNERS)})"
                           f"{extra}")
     kind, shape = observation_kind(env_id)

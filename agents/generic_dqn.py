@@ -53,7 +53,7 @@ import numpy as np
 
 from rdr_advice.advice import INFORMATIVE, KMeansAdvice, RuleAdvice, States
 from rdr_advice.agent_names import AgentSpec
-from rdr_advice.errors import ConfigError, did_you_mean
+from rdr_advice.errors import ConfigError, suggestion
 from rdr_advice.ppr import PPRConfig
 from rdr_advice.profiles import DQN_LEARNERS as PROFILE_DQN_LEARNERS
 
@@ -90,8 +90,7 @@ def generic_dqn_config(env_id: str, learner: str, config: DQNConfig | Mapping | 
     from rdr_advice.profiles import profile_for
 
     if learner not in DQN_LEARNERS:
-        hint = did_you_mean(str(learner), DQN_LEARNERS)
-        extra = f"; did you mean {hint!r}?" if hint else ""
+        hint, extra = suggestion(str(learner), DQN_LEARNERS)
         raise ConfigError(f"{learner!r} is not a generic DQN learner ({', '.join(DQN_LEARNERS)})"
                           f"{extra}")
     if isinstance(config, DQNConfig):

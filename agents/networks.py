@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from rdr_advice.checks import positive_int
-from rdr_advice.errors import ConfigError, did_you_mean
+from rdr_advice.errors import ConfigError, suggestion
 from rdr_advice.extras import require
 
 torch = require("torch", extra="dqn", purpose="the robot's DQN")
@@ -180,8 +180,7 @@ def build_q_network(name: str, n_actions: int, activation: str = "relu", *,
     """
     known = (*NETWORKS, *VECTOR_NETWORKS)
     if name not in known:
-        hint = did_you_mean(name, known)
-        extra = f"; did you mean {hint!r}?" if hint else ""
+        hint, extra = suggestion(name, known)
         raise ConfigError(f"unknown network {name!r} (networks: {', '.join(known)}){extra}")
     positive_int("n_actions", n_actions)
     _activation(activation)

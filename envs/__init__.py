@@ -31,7 +31,7 @@ import importlib
 
 import gymnasium
 
-from rdr_advice.errors import ConfigError, did_you_mean
+from rdr_advice.errors import ConfigError, suggestion
 
 from ._common import InvalidActionError, ResetNeededError
 
@@ -103,8 +103,7 @@ def schema_of(env_id: str):
     """The :class:`~rdr_advice.schema.FeatureSchema` of a registered environment id, read from
     its entry point's class without building the environment."""
     if env_id not in _SPECS:
-        hint = did_you_mean(env_id, _SPECS)
-        extra = f"; did you mean {hint!r}?" if hint else ""
+        hint, extra = suggestion(env_id, _SPECS)
         raise ConfigError(f"unknown environment id {env_id!r} (ids: {', '.join(_SPECS)}){extra}")
     module_name, _, class_name = _SPECS[env_id]["entry_point"].partition(":")
     return getattr(importlib.import_module(module_name), class_name).schema

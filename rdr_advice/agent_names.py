@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .errors import ConfigError, did_you_mean
+from .errors import ConfigError, suggestion
 
 __all__ = ["AgentSpec", "AGENT_KINDS", "AGENT_NAMES", "USER_LEVELS", "KNOWLEDGE_NAMES",
            "PRESET_NAMES", "resolve_agent", "short_name"]
@@ -53,8 +53,7 @@ class AgentSpec:
 
     def __post_init__(self) -> None:
         if self.kind not in AGENT_KINDS:
-            hint = did_you_mean(self.kind, AGENT_KINDS)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(self.kind, AGENT_KINDS)
             raise ConfigError(f"unknown agent kind {self.kind!r} (kinds: "
                               f"{', '.join(AGENT_KINDS)}){extra}")
         if self.kind == "uql":
@@ -62,8 +61,7 @@ class AgentSpec:
                 raise ConfigError("the unassisted agent (uql) takes no user and no advice type")
             return
         if self.user is not None and self.user not in USER_LEVELS:
-            hint = did_you_mean(self.user, USER_LEVELS)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(self.user, USER_LEVELS)
             raise ConfigError(f"unknown user {self.user!r} (users: {', '.join(USER_LEVELS)})"
                               f"{extra}")
         if self.advice not in ADVICE_NAMES:
@@ -123,8 +121,7 @@ def resolve_agent(agent: str, user: str | None = None, advice: str | None = None
             return AgentSpec("uql")
         return AgentSpec(name, user, advice or "informative")
     choices = list(AGENT_KINDS) + sorted(set(AGENT_NAMES) - set(AGENT_KINDS))
-    hint = did_you_mean(str(agent), choices)
-    extra = f"; did you mean {hint!r}?" if hint else ""
+    hint, extra = suggestion(str(agent), choices)
     raise ConfigError(f"unknown agent {agent!r}: expected a kind ({', '.join(AGENT_KINDS)}) or "
                       f"a short name such as pi-r, npe-o, state-half, rule-half, bpa-r{extra}")
 

@@ -29,7 +29,7 @@ __all__ = [
     "NothingToRefine",
     "Conflict",
     "ReadOnlyError",
-    "did_you_mean",
+    "did_you_mean", "suggestion",
     "draw_caret",
 ]
 
@@ -252,6 +252,14 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
     """The closest candidate to a misspelt ``name``, or ``None`` when nothing is close."""
     matches = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
     return matches[0] if matches else None
+
+
+def suggestion(name: str, candidates: Iterable[str]) -> tuple[str | None, str]:
+    """``(hint, text)``: the closest candidate to a misspelt ``name`` (:func:`did_you_mean`)
+    and the errors' phrase for it, ``"; did you mean 'HINT'?"``; ``(None, "")`` when nothing
+    is close."""
+    hint = did_you_mean(name, candidates)
+    return hint, f"; did you mean {hint!r}?" if hint else ""
 
 
 class ReadOnlyError(RdrAdviceError, AttributeError):

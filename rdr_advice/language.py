@@ -35,7 +35,7 @@ from .conditions import (
     Or,
     format_value,
 )
-from .errors import ConfigError, RuleError, RuleSyntaxError, did_you_mean, draw_caret
+from .errors import ConfigError, RuleError, RuleSyntaxError, draw_caret, suggestion
 from .limits import (
     MAX_EXCEPT_DEPTH,
     MAX_NESTING,
@@ -427,8 +427,7 @@ class _Builder:
     def _feature(self, tok: Token) -> Feature | None:
         name = str(tok)
         if name not in self.schema:
-            hint = did_you_mean(name, self.schema.names)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(name, self.schema.names)
             self.error(f"unknown feature {name!r}{extra}", tok, suggestion=hint)
             return None
         return self.schema.feature(name)
@@ -517,8 +516,7 @@ class _Builder:
                            f"({', '.join(feat.values)}), got {format_value(value)}", where)
                 return False
             if value not in feat.values:
-                hint = did_you_mean(value, feat.values)
-                extra = f"; did you mean {hint!r}?" if hint else ""
+                hint, extra = suggestion(value, feat.values)
                 self.error(f"{value!r} is not a value of enum feature {feat.name!r} (values: "
                            f"{', '.join(feat.values)}){extra}", where, suggestion=hint)
                 return False
@@ -789,8 +787,7 @@ _DECL_WORD = {"kb_name": "knowledge_base", "env_decl": "env", "features": "featu
 
 
 def _unknown_action(builder: _Builder, tok: Token, schema: FeatureSchema) -> None:
-    hint = did_you_mean(str(tok), schema.actions)
-    extra = f"; did you mean {hint!r}?" if hint else ""
+    hint, extra = suggestion(str(tok), schema.actions)
     builder.error(f"unknown action {str(tok)!r} (actions: {', '.join(schema.actions)}, or none)"
                   f"{extra}", tok, suggestion=hint)
 

@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError, did_you_mean
+from .errors import ConfigError, suggestion
 from .schema import FeatureSchema
 
 __all__ = ["EnvProfile", "ProfileError", "register_profile", "unregister_profile", "profile_for",
@@ -206,8 +206,7 @@ class EnvProfile:
     def knowledge_path(self, level: str) -> Path:
         """The rule file of a knowledge level (:class:`ProfileError` for one it does not have)."""
         if level not in self.knowledge:
-            hint = did_you_mean(level, list(self.knowledge))
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(level, list(self.knowledge))
             raise ProfileError(f"knowledge level {level!r} is not defined for {self.env_id} "
                                f"(levels: {', '.join(self.knowledge) or 'none'}){extra}",
                                env_id=self.env_id, suggestion=hint)
@@ -318,8 +317,7 @@ def _unknown(env_id: str) -> ProfileError:
     import gymnasium
 
     known = registered_ids()
-    hint = did_you_mean(env_id, list(known) + list(gymnasium.registry))
-    extra = f"; did you mean {hint!r}?" if hint else ""
+    hint, extra = suggestion(env_id, list(known) + list(gymnasium.registry))
     return ProfileError(f"unknown environment {env_id!r} (registered: {', '.join(known)}; or any "
                         f"gymnasium id with a Discrete action space){extra}", env_id=env_id,
                         suggestion=hint)

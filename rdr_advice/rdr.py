@@ -44,7 +44,7 @@ from .conditions import (
 from .changes import AddCornerstone, AddRule, Change, MovedCases, RemoveCornerstone, RemoveRule
 from .compiled import CHAIN_AFTER, CompiledView, Conclusion
 from .errors import (Conflict, CornerstoneConflict, DuplicateRuleName, NothingToRefine,
-                     ReadOnlyError, RuleError)
+                     ReadOnlyError, RuleError, suggestion)
 from .limits import MAX_EXCEPT_DEPTH, check_condition, check_string, finite_number
 from .schema import FeatureSchema
 
@@ -277,10 +277,7 @@ class KnowledgeBase:
         k = view.by_name.get(name) if isinstance(name, str) else None
         if k is not None:
             return view.rules[k]
-        from .errors import did_you_mean
-
-        hint = did_you_mean(str(name), view.names)
-        extra = f"; did you mean {hint!r}?" if hint else ""
+        hint, extra = suggestion(str(name), view.names)
         raise RuleError(f"no rule named {name!r}{extra}", suggestion=hint)
 
     def _position(self, name: str) -> int:

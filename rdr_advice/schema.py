@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ConfigError, RuleError, did_you_mean
+from .errors import ConfigError, RuleError, did_you_mean, suggestion
 from .limits import MAX_GRID_VALUES
 
 __all__ = ["Feature", "FeatureSchema", "FEATURE_KINDS"]
@@ -132,8 +132,7 @@ class Feature:
             if isinstance(value, str) and value in self.values:
                 return value
             if isinstance(value, str):
-                hint = did_you_mean(value, self.values)
-                extra = f"; did you mean {hint!r}?" if hint else ""
+                hint, extra = suggestion(value, self.values)
                 raise RuleError(f"{value!r} is not a value of enum feature {self.name!r} "
                                 f"(values: {', '.join(self.values)}){extra}")
             raise RuleError(f"feature {self.name!r} is an enum, got {value!r}")
@@ -209,8 +208,7 @@ class FeatureSchema:
         try:
             return self._by_name[name]
         except KeyError:
-            hint = did_you_mean(name, self._by_name)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(name, self._by_name)
             raise RuleError(f"unknown feature {name!r}{extra}", suggestion=hint) from None
 
     def action_index(self, action: str) -> int:
@@ -218,8 +216,7 @@ class FeatureSchema:
         try:
             return self.actions.index(action)
         except ValueError:
-            hint = did_you_mean(action, self.actions)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(action, self.actions)
             raise RuleError(f"unknown action {action!r} (actions: {', '.join(self.actions)})"
                             f"{extra}", suggestion=hint) from None
 

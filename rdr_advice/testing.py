@@ -53,7 +53,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from .conditions import Condition, Literal
-from .errors import ConfigError, RuleError, did_you_mean
+from .errors import ConfigError, RuleError, suggestion
 from .language import RuleWarning, parse_condition
 from .rdr import KnowledgeBase
 from .regions import NotABox, Region, TreeRegions, Universe, analyse, kb_literals, partition
@@ -176,8 +176,7 @@ def _restrictions(schema: FeatureSchema, features: Mapping
     groups: dict[str, tuple[str, list[Literal]]] = {}
     for name, spec in features.items():
         if name not in schema:
-            hint = did_you_mean(name, schema.names)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(name, schema.names)
             raise ConfigError(f"cannot restrict unknown feature {name!r}{extra}")
         feat = schema.feature(name)
         if isinstance(spec, tuple):

@@ -52,7 +52,7 @@ from collections.abc import Mapping, Sequence
 import gymnasium
 import numpy as np
 
-from .errors import ConfigError, RuleError
+from .errors import ConfigError, RuleError, suggestion
 from .schema import Feature, FeatureSchema, _num
 
 __all__ = ["NamedFeatures", "OUT_OF_RANGE", "schema_of", "wrap_for", "make_env"]
@@ -239,10 +239,7 @@ def _ranges_by_name(names: tuple, ranges) -> dict[str, tuple[float, float]]:
     if isinstance(ranges, Mapping):
         unknown = [k for k in ranges if k not in names]
         if unknown:
-            from .errors import did_you_mean
-
-            hint = did_you_mean(str(unknown[0]), [str(n) for n in names])
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(str(unknown[0]), [str(n) for n in names])
             raise ConfigError(f"range given for unknown feature {unknown[0]!r} (features: "
                               f"{', '.join(names)}){extra}")
         items = dict(ranges)

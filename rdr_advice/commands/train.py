@@ -54,7 +54,7 @@ import json
 import os
 import sys
 
-from ..errors import ConfigError, did_you_mean
+from ..errors import ConfigError, suggestion
 from ..wording import counted
 
 __all__ = ["add_parser", "run"]
@@ -124,8 +124,7 @@ def _learner(env_id: str, chosen: str | None) -> str:
     profile = profile_for(env_id)
     if chosen is not None:
         if chosen not in LEARNERS:
-            hint = did_you_mean(chosen, LEARNERS)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(chosen, LEARNERS)
             raise ConfigError(f"--learner must be one of {', '.join(LEARNERS)}, got "
                               f"{chosen!r}{extra}")
         if profile.learner == ROBOT_LEARNER:
@@ -169,8 +168,7 @@ def run(args: argparse.Namespace) -> int:
     accuracy = _probability("accuracy", args.accuracy)
     availability = _probability("availability", args.availability)
     if args.advice is not None and args.advice not in ("informative", "evaluative"):
-        hint = did_you_mean(args.advice, ("informative", "evaluative"))
-        extra = f"; did you mean {hint!r}?" if hint else ""
+        hint, extra = suggestion(args.advice, ("informative", "evaluative"))
         raise ConfigError(f"--advice must be informative or evaluative, got {args.advice!r}{extra}")
     spec = resolve_agent(args.agent, args.user, args.advice)
     if not spec.assisted and (accuracy is not None or availability is not None
@@ -180,8 +178,7 @@ def run(args: argparse.Namespace) -> int:
     ppr_options = {}
     if args.ppr is not None:
         if args.ppr not in PPR_SCHEDULES:
-            hint = did_you_mean(args.ppr, PPR_SCHEDULES)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(args.ppr, PPR_SCHEDULES)
             raise ConfigError(f"--ppr must be one of {', '.join(PPR_SCHEDULES)}, got "
                               f"{args.ppr!r}{extra}")
         ppr_options["schedule"] = args.ppr

@@ -45,7 +45,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError, ConfigFileError, RuleError, did_you_mean
+from ..errors import ConfigError, ConfigFileError, RuleError, suggestion
 from ..ppr import PPRConfig
 from .spec import AgentOptions, Experiment, Setup
 
@@ -172,13 +172,6 @@ def _dotted(name: str) -> tuple[str, ...]:
     return tuple(p[1:-1] if p[:1] in "\"'" else p for p in parts)
 
 
-def _close(name: str, choices) -> tuple[str | None, str]:
-    """The closest of ``choices`` to a misspelt ``name`` and the message's ``; did you mean
-    ...?`` (``(None, "")`` when nothing is close)."""
-    hint = did_you_mean(name, choices)
-    return hint, f"; did you mean {hint!r}?" if hint else ""
-
-
 def _kind(value: Any) -> str:
     """A TOML value's type in words (``"an integer"``)."""
     return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
@@ -207,7 +200,7 @@ class _Parser:
         """Every key of ``mapping`` (the table at ``path``) is one of ``allowed``."""
         for name in mapping:
             if name not in allowed:
-                hint, extra = _close(name, allowed)
+                hint, extra = suggestion(name, allowed)
                 raise self.error(f"unknown key {name!r} in {where} (keys: {', '.join(allowed)})"
                                  f"{extra}", *path, name, suggestion=hint)
 
@@ -409,7 +402,7 @@ class _Parser:
             return keys[0]
         reference = self.typed(data["reference"], (str,), "reference", "reference")
         if reference not in keys:
-            hint, extra = _close(reference, keys)
+            hint, extra = suggestion(reference, keys)
             raise self.error(f"reference {reference!r} is not an agent of [agents] (agents: "
                              f"{', '.join(keys)}){extra}", "reference", value=True,
                              suggestion=hint)
@@ -426,7 +419,7 @@ class _Parser:
                 raise self.error(f"plot {title!r} names no agent", "plots", title, value=True)
             for member in members:
                 if not isinstance(member, str) or member not in keys:
-                    hint, extra = _close(str(member), keys)
+                    hint, extra = suggestion(str(member), keys)
                     raise self.error(f"plot {title!r} names {member!r}, which is not an agent "
                                      f"of [agents] (agents: {', '.join(keys)}){extra}", "plots",
                                      title, value=True, suggestion=hint)

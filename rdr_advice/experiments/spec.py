@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..agent_names import AgentSpec, resolve_agent
-from ..errors import ConfigError, did_you_mean
+from ..errors import ConfigError, suggestion
 
 __all__ = ["Experiment", "Setup", "Variant", "AgentOptions", "EXPERIMENTS", "PPR_STUDY_SCHEDULES", "ROBOT_K_SWEEP",
            "experiment", "select_agents"]
@@ -128,8 +128,7 @@ class Experiment:
         valid names otherwise."""
         name = self.default_setup if name is None else name
         if name not in self.setups:
-            hint = did_you_mean(str(name), self.setups)
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(str(name), self.setups)
             raise ConfigError(f"unknown configuration {name!r} for experiment {self.name!r} "
                               f"(configurations: {', '.join(self.setups)}){extra}")
         return self.setups[name]
@@ -289,8 +288,7 @@ def experiment(name: str) -> Experiment:
     try:
         return EXPERIMENTS[name]
     except KeyError:
-        hint = did_you_mean(name, EXPERIMENTS)
-        extra = f"; did you mean {hint!r}?" if hint else ""
+        hint, extra = suggestion(name, EXPERIMENTS)
         raise ConfigError(f"unknown experiment {name!r} (experiments: {', '.join(EXPERIMENTS)})"
                           f"{extra}") from None
 
@@ -305,8 +303,7 @@ def select_agents(exp: Experiment, keys: str | list[str] | None) -> tuple[str, .
         raise ConfigError("no agents selected")
     unknown = [k for k in keys if k not in exp.agents]
     if unknown:
-        hint = did_you_mean(unknown[0], exp.agents)
-        extra = f"; did you mean {hint!r}?" if hint else ""
+        hint, extra = suggestion(unknown[0], exp.agents)
         raise ConfigError(f"unknown agent {unknown[0]!r} for experiment {exp.name!r}{extra} "
                           f"(valid: {', '.join(exp.agents)})")
     return tuple(dict.fromkeys(keys))

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from lark import Token, Tree
 
 from ..conditions import Condition
-from ..errors import RuleError, did_you_mean
+from ..errors import RuleError, did_you_mean, suggestion
 from ..limits import parse_number
 from ..language import unquote
 from ..rdr import KnowledgeBase
@@ -443,8 +443,7 @@ class _Walker:
             return raw.lower() == "true"
         if feature.kind == "enum":
             if raw not in feature.values:
-                hint = did_you_mean(raw, feature.values)
-                extra = f"; did you mean {hint!r}?" if hint else ""
+                hint, extra = suggestion(raw, feature.values)
                 raise self.error(f"{raw!r} is not a value of {feature.name!r} (values: "
                                  f"{', '.join(feature.values)}){extra}", token)
             return raw

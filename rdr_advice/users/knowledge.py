@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
-from ..errors import ConfigError, did_you_mean
+from ..errors import ConfigError, suggestion
 
 __all__ = ["KNOWLEDGE_LEVELS", "knowledge_path", "load_knowledge", "levels_for_env"]
 
@@ -69,8 +69,7 @@ def knowledge_path(level: str, env_id: str | None = None) -> Path:
     else:
         found = next((p.knowledge[level] for p in iter_profiles() if level in p.knowledge), None)
         if found is None:
-            hint = did_you_mean(level, list(KNOWLEDGE_LEVELS))
-            extra = f"; did you mean {hint!r}?" if hint else ""
+            hint, extra = suggestion(level, list(KNOWLEDGE_LEVELS))
             raise ConfigError(f"unknown knowledge level {level!r} (levels: "
                               f"{', '.join(KNOWLEDGE_LEVELS)}){extra}")
         path = found

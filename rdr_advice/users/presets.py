@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..advice.base import EVALUATIVE, INFORMATIVE, check_advice_type
-from ..errors import ConfigError, did_you_mean
+from ..errors import ConfigError, suggestion
 
 __all__ = ["UserProfile", "PRESETS", "PRESET_LEVELS", "preset"]
 
@@ -49,8 +49,7 @@ def preset(level: str, advice_type: str = INFORMATIVE) -> UserProfile:
     """The profile of a preset user; :class:`ConfigError` (with a suggestion) for a bad level."""
     check_advice_type(advice_type)
     if level not in PRESET_LEVELS:
-        hint = did_you_mean(level, PRESET_LEVELS)
-        extra = f"; did you mean {hint!r}?" if hint else ""
+        hint, extra = suggestion(level, PRESET_LEVELS)
         raise ConfigError(f"unknown user level {level!r} (levels: {', '.join(PRESET_LEVELS)})"
                           f"{extra}")
     return PRESETS[(advice_type, level)]
