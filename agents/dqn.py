@@ -124,7 +124,7 @@ F = torch.nn.functional
 __all__ = ["DQNConfig", "DQNAgent", "image_features", "pose_features", "cluster_vectors",
            "RobotConfig", "ROBOT_ENV", "ARENA_ENV", "ROBOT_ENVS", "ROBOT_KEYS", "ROBOT_CLUSTERS",
            "ROBOT_SETUPS", "PAPER_ROBOT", "robot_setup", "robot_spec", "build_robot_agent",
-           "run_robot", "train_robot", "make_robot_env", "trainer_images", "DEVICES", "LOSSES",
+           "run_robot", "train_robot", "make_robot_env", "trainer_images", "trainer_rollout", "DEVICES", "LOSSES",
            "EPSILON_SCHEDULES", "REUSE_MODES", "CLUSTER_FEATURES", "resolve_device", "RunAfterRun"]
 
 #: the robot's room (the world names its ids: :data:`envs.ROOM_ID`)
@@ -1008,32 +1008,40 @@ def make_robot_env(config: RobotConfig, **kwargs):
 def trainer_images(config: RobotConfig, *, seed: int, run: int, steps: int,
                    epsilon: float) -> np.ndarray:
     """``(steps, 64, 64, 3)`` images seen while the trainer (the planner) drives the run's own
-    trainer copy of the room, taking a uniformly random action with probability ``epsilon``
-    (the run's ``"trainer"`` stream); episodes restart on reaching the target or the limit.
-    With reflex (the arena) the images are the decision states the trainer acts in."""
+    trainer copy of the room (:func:`trainer_rollout`). With reflex (the arena) the images are
+    the decision states the trainer acts in."""
     from rdr_advice.users.robot_oracle import RobotOracle
 
     env = make_robot_env(config)
     try:
         oracle = RobotOracle([env])
-        streams = RunStreams(seed, 2, runs=[run], purpose="trainer")
-        n_actions = int(env.action_space.n)
-        obs, _ = env.reset(seed=run_int_seed(seed, run, "trainer"))
-        out = np.empty((steps, *IMAGE_SHAPE), dtype=np.uint8)
         dummy = States(1)
-        for t in range(steps):
-            out[t] = obs
-            u = streams.next()[0]
-            if u[0] < epsilon:
-                action = min(int(u[1] * n_actions), n_actions - 1)
-            else:
-                action = int(oracle.actions(dummy)[0])
-            obs, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                obs, _ = env.reset()
-        return out
+        frames = trainer_rollout(env, lambda obs, info: int(oracle.actions(dummy)[0]),
+                                 seed=seed, run=run, steps=steps, epsilon=epsilon)
+        return np.asarray(frames, dtype=np.uint8).reshape(steps, *IMAGE_SHAPE)
     finally:
         env.close()
+
+
+def trainer_rollout(env, advise, *, seed: int, run: int, steps: int,
+                    epsilon: float) -> list[np.ndarray]:
+    """The ``steps`` observations of ``env`` while a trainer drives it: ``advise(obs, info)``
+    gives the trainer's action (``-1``: none), replaced by a uniformly random action with
+    probability ``epsilon`` and where it gives none (the run's ``"trainer"`` stream). The env
+    is first reset with the run's ``"trainer"`` seed; episodes restart at their end."""
+    n_actions = int(env.action_space.n)
+    streams = RunStreams(seed, 2, runs=[run], purpose="trainer")
+    obs, info = env.reset(seed=run_int_seed(seed, run, "trainer"))
+    out = []
+    for _ in range(steps):
+        out.append(np.array(obs, copy=True))  # an env may hand out one buffer it rewrites
+        u = streams.next()[0]
+        advised = -1 if u[0] < epsilon else int(advise(obs, info))
+        action = min(int(u[1] * n_actions), n_actions - 1) if advised < 0 else advised
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            obs, info = env.reset()
+    return out
 
 
 def build_robot_agent(key: str | AgentSpec, *, seed: int, run: int = 0,

@@ -57,9 +57,9 @@ from rdr_advice.errors import ConfigError, suggestion
 from rdr_advice.ppr import PPRConfig
 from rdr_advice.profiles import DQN_LEARNERS as PROFILE_DQN_LEARNERS
 
-from .dqn import DQNAgent, DQNConfig, RunAfterRun
+from .dqn import DQNAgent, DQNConfig, RunAfterRun, trainer_rollout
 from .factory import _declared_schema, build_user, cluster_config, observation_kind
-from .streams import RunStreams, run_int_seed
+from .streams import run_int_seed
 
 __all__ = ["DQN_LEARNERS", "LEARNER_NETWORKS", "NATURE_MIN_SIZE", "GENERIC_DQN",
            "GENERIC_KINDS", "generic_dqn_config", "make_generic_env", "env_schema",
@@ -223,28 +223,19 @@ def build_dqn_run(env_id: str, spec: AgentSpec, *, seed: int, run: int, config: 
 def trainer_vectors(agent: DQNAgent, make, oracle, *, seed: int, run: int, steps: int,
                     epsilon: float) -> np.ndarray:
     """``(steps, d)`` cluster vectors (``agent.vector_of``) of the states visited while
-    ``oracle`` drives a fresh env from ``make()``, with a uniformly random action with
-    probability ``epsilon`` and where the oracle has no advice (the run's ``"trainer"``
-    stream; the env first reset with the run's ``"trainer"`` seed; episodes restart at their
-    end)."""
+    ``oracle`` drives a fresh env from ``make()`` (:func:`agents.dqn.trainer_rollout`: a
+    uniformly random action with probability ``epsilon`` and where the oracle has no
+    advice)."""
+    def advise(obs, info) -> int:
+        features = info.get("features") or {}
+        return int(oracle.actions(States(1, features={
+            name: np.array([value]) for name, value in features.items()}))[0])
+
     env = make()
     try:
-        n_actions = int(env.action_space.n)
-        streams = RunStreams(seed, 2, runs=[run], purpose="trainer")
-        obs, info = env.reset(seed=run_int_seed(seed, run, "trainer"))
-        out = []
-        for _ in range(steps):
-            out.append(agent.vector_of(obs)[0])
-            u = streams.next()[0]
-            features = info.get("features") or {}
-            advised = int(oracle.actions(States(1, features={
-                name: np.array([value]) for name, value in features.items()}))[0])
-            action = (min(int(u[1] * n_actions), n_actions - 1)
-                      if u[0] < epsilon or advised < 0 else advised)
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                obs, info = env.reset()
-        return np.asarray(out, dtype=np.float64)
+        observations = trainer_rollout(env, advise, seed=seed, run=run, steps=steps,
+                                       epsilon=epsilon)
+        return np.asarray([agent.vector_of(obs)[0] for obs in observations], dtype=np.float64)
     finally:
         env.close()
 
