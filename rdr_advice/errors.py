@@ -64,7 +64,35 @@ class PathError(ConfigError):
         return ""
 
 
-class ConfigFileError(PathError):
+class _Located:
+    """What an error located in a text says of where: ``path``, ``line`` and ``column``
+    (1-based; ``line`` 0 when unknown) and ``source_line``; ``str(err)`` is
+    ``PATH:LINE:COL: error: MESSAGE``, ``PATH: error: MESSAGE`` without a position and
+    ``error: MESSAGE`` without a path either (text from no file is ``<string>``)."""
+
+    path: str | None
+    message: str
+    line: int = 0
+    column: int = 0
+    source_line: str | None = None
+
+    def __str__(self) -> str:
+        return f"{self.location()}error: {self.message}"
+
+    def location(self) -> str:
+        """``PATH:LINE:COL: `` with what is known of it (``""`` when nothing is)."""
+        where = self.path or ""
+        if self.line > 0:
+            where = f"{where or '<string>'}:{self.line}:{self.column}"
+        return f"{where}: " if where else ""
+
+    def caret(self) -> str:
+        """The source line and a caret under the column (empty when the line is unknown); see
+        :func:`draw_caret`."""
+        return draw_caret(self.source_line, self.column)
+
+
+class ConfigFileError(_Located, PathError):
     """A configuration file the user wrote (an experiment's grid) that is not valid TOML, or
     whose settings are wrong.
 
@@ -82,16 +110,8 @@ class ConfigFileError(PathError):
         self.source_line = source_line
         self.suggestion = suggestion
 
-    def __str__(self) -> str:
-        if self.line <= 0:
-            return super().__str__()
-        return f"{self.path}:{self.line}:{self.column}: error: {self.message}"
 
-    def caret(self) -> str:
-        return draw_caret(self.source_line, self.column)
-
-
-class RuleError(RdrAdviceError, ValueError):
+class RuleError(_Located, RdrAdviceError, ValueError):
     """An error in a rule file, a rule, a condition or a case.
 
     ``str(err)`` is ``PATH:LINE:COL: error: MESSAGE``, ``PATH: error: MESSAGE`` when the position
@@ -123,16 +143,6 @@ class RuleError(RdrAdviceError, ValueError):
         self.source_line = source_line
         self.suggestion = suggestion
 
-    def __str__(self) -> str:
-        return f"{self.location()}error: {self.message}"
-
-    def location(self) -> str:
-        """``PATH:LINE:COL: `` with what is known of it (``""`` when nothing is)."""
-        where = self.path or ""
-        if self.line > 0:
-            where = f"{where or '<string>'}:{self.line}:{self.column}"
-        return f"{where}: " if where else ""
-
     def with_location(self, *, path: str | None = None, text: str | None = None) -> "RuleError":
         """Return this error with ``path`` set and ``source_line`` filled in from ``text``."""
         if path is not None:
@@ -143,10 +153,6 @@ class RuleError(RdrAdviceError, ValueError):
                 self.source_line = lines[self.line - 1]
         return self
 
-    def caret(self) -> str:
-        """The source line and a caret under the column (empty when the line is unknown); see
-        :func:`draw_caret`."""
-        return draw_caret(self.source_line, self.column)
 
 
 def draw_caret(source_line: str | None, column: int) -> str:
