@@ -7,13 +7,20 @@ id                                        entry point                           
 ``rdr_advice/SelfDrivingCar-v0``          :class:`envs.self_driving_car.SelfDrivingCarEnv`  3,000
 ``rdr_advice/DomesticRobot-v0``           :class:`envs.domestic_robot.DomesticRobotEnv`   300
 ``rdr_advice/DomesticRobotArena-v0``      :class:`envs.domestic_robot.DomesticRobotEnv`   300 [*]_
+``rdr_advice/MountainCarGoalZero-v0``     :class:`envs.mountain_car.MountainCarEnv`     1,000 [+]_
+``rdr_advice/SelfDrivingCarReset-v0``     :class:`envs.self_driving_car.SelfDrivingCarEnv`  3,000 [#]_
 ========================================  ===========================================  =======
 
 .. [*] the arena (``world="arena"``, the [SEN] code's world) drives by reflex and counts its
    300 *world* steps itself (``max_world_steps``); it is registered without a ``TimeLimit``.
+.. [+] ``goal_reward=0.0``: the step that reaches the goal earns 0, as [NCA] section 4.1 says
+   (gymnasium's, and ``rdr_advice/MountainCar-v0``'s, earns -1).
+.. [#] ``reset_on_collision=True``: a collision costs -100 and puts the car back at a safe pose
+   at the lowest speed, facing the longest free distance, as [NCA] section 4.2 says; only the
+   3,000-step limit ends an episode.
 
-:data:`ENV_IDS` are the three worlds; :data:`ALL_ENV_IDS` adds the arena, a variant of the
-robot's world registered beside it.
+:data:`ENV_IDS` are the three worlds; :data:`ALL_ENV_IDS` adds their variants registered beside
+them (the same entry point with other arguments).
 
 The mountain car's ``vector_entry_point`` is :class:`envs.mountain_car.MountainCarVectorEnv`
 (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``). Registration is
@@ -35,7 +42,8 @@ from rdr_advice.errors import ConfigError, suggestion
 
 from ._common import InvalidActionError, ResetNeededError
 
-__all__ = ["ENV_IDS", "ALL_ENV_IDS", "ROOM_ID", "ARENA_ID", "register_envs", "schema_of", "InvalidActionError", "ResetNeededError",
+__all__ = ["ENV_IDS", "ALL_ENV_IDS", "ROOM_ID", "ARENA_ID", "MOUNTAIN_CAR_GOAL_ZERO_ID",
+           "CAR_RESET_ID", "register_envs", "schema_of", "InvalidActionError", "ResetNeededError",
            "frame_of_features"]
 
 _SPECS = {
@@ -68,7 +76,26 @@ _SPECS[ARENA_ID] = dict(
     max_episode_steps=None,
 )
 
-#: every id this package registers: the three worlds and the arena
+#: the mountain car whose goal step earns 0 ([NCA] section 4.1) instead of gymnasium's -1
+MOUNTAIN_CAR_GOAL_ZERO_ID = "rdr_advice/MountainCarGoalZero-v0"
+_SPECS[MOUNTAIN_CAR_GOAL_ZERO_ID] = dict(
+    entry_point="envs.mountain_car:MountainCarEnv",
+    vector_entry_point="envs.mountain_car:MountainCarVectorEnv",
+    kwargs={"goal_reward": 0.0},
+    max_episode_steps=1000,
+)
+
+#: the self-driving car whose collisions reset it ([NCA] section 4.2) instead of ending the
+#: episode: every episode runs to the 3,000-step limit
+CAR_RESET_ID = "rdr_advice/SelfDrivingCarReset-v0"
+_SPECS[CAR_RESET_ID] = dict(
+    entry_point="envs.self_driving_car:SelfDrivingCarEnv",
+    kwargs={"reset_on_collision": True},
+    max_episode_steps=3000,
+)
+
+#: every id this package registers: the three worlds and their variants (the arena, the
+#: goal-zero mountain car, the resetting car)
 ALL_ENV_IDS: tuple[str, ...] = tuple(_SPECS)
 
 

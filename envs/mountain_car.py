@@ -2,7 +2,10 @@
 vectorised batch of cars.
 
 Registered ids: ``rdr_advice/MountainCar-v0`` (:class:`MountainCarEnv`, 1,000 steps per
-episode), whose ``vector_entry_point`` is :class:`MountainCarVectorEnv`.
+episode), whose ``vector_entry_point`` is :class:`MountainCarVectorEnv`, and
+``rdr_advice/MountainCarGoalZero-v0``, the same world with ``goal_reward=0.0`` ([NCA] section
+4.1: "-1 for each step ... and 0 on reaching the goal"), which the experiments' ``paper``
+configuration trains on.
 
 ## Description
 
@@ -33,7 +36,8 @@ A ``Box`` of shape ``(2,)``, ``float32`` (as gymnasium):
 
 ## Reward
 
--1 on every step (including the step that reaches the goal).
+-1 on every step, including the step that reaches the goal (gymnasium's reward), unless
+``goal_reward`` says otherwise: that step then earns ``goal_reward`` instead.
 
 ## Starting State
 
@@ -129,6 +133,8 @@ MIN_POSITION = -1.2
 MAX_POSITION = 0.6
 MAX_SPEED = 0.07
 GOAL_POSITION = 0.5
+#: the reward of every step (gymnasium's), the step that reaches the goal included by default
+STEP_REWARD = -1.0
 FORCE = 0.001
 GRAVITY = 0.0025
 START_LOW = -0.6
@@ -162,6 +168,13 @@ def _start_bounds(options: dict | None) -> tuple[float, float]:
             raise ConfigError(f"reset options need {MIN_POSITION} <= low <= high <= "
                               f"{MAX_POSITION}, got low={low}, high={high}")
     return low, high
+
+
+def _check_goal_reward(goal_reward) -> float:
+    if (isinstance(goal_reward, bool) or not isinstance(goal_reward, (int, float, np.number))
+            or not math.isfinite(goal_reward)):
+        raise ConfigError(f"goal_reward must be a finite number, got {goal_reward!r}")
+    return float(goal_reward)
 
 
 def _check_goal_velocity(goal_velocity) -> float:
@@ -230,9 +243,11 @@ class MountainCarEnv(gymnasium.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
     schema = SCHEMA
 
-    def __init__(self, render_mode: str | None = None, goal_velocity: float = 0.0) -> None:
+    def __init__(self, render_mode: str | None = None, goal_velocity: float = 0.0,
+                 goal_reward: float = STEP_REWARD) -> None:
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.goal_velocity = _check_goal_velocity(goal_velocity)
+        self.goal_reward = _check_goal_reward(goal_reward)
         self.action_space = spaces.Discrete(3)
         self.observation_space = spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float32)
         self._position: float | None = None
@@ -271,7 +286,8 @@ class MountainCarEnv(gymnasium.Env):
         terminated = bool(position >= GOAL_POSITION and velocity >= self.goal_velocity)
         if self.render_mode == "human":
             self.render()
-        return self._obs(), -1.0, terminated, False, {"features": self._features()}
+        reward = self.goal_reward if terminated else STEP_REWARD
+        return self._obs(), reward, terminated, False, {"features": self._features()}
 
     def _obs(self) -> np.ndarray:
         return np.array((self._position, self._velocity), dtype=np.float32)
@@ -316,12 +332,10 @@ class MountainCarVectorEnv(VectorEnv):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30,
                 "autoreset_mode": AutoresetMode.NEXT_STEP}
     schema = SCHEMA
-    #: the reward of every step, the last one included (a batched learner may count it)
-    constant_reward = -1.0
-
     def __init__(self, num_envs: int = 1, max_episode_steps: int = 1000,
                  render_mode: str | None = None, goal_velocity: float = 0.0,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP) -> None:
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 goal_reward: float = STEP_REWARD) -> None:
         if not is_int(num_envs) or num_envs < 1:
             raise ConfigError(f"num_envs must be a positive integer, got {num_envs!r}")
         if max_episode_steps is not None and (
@@ -342,6 +356,10 @@ class MountainCarVectorEnv(VectorEnv):
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.goal_velocity = _check_goal_velocity(goal_velocity)
+        self.goal_reward = _check_goal_reward(goal_reward)
+        #: the reward of every step, the last one included, when it is the same for every
+        #: step (a batched learner may then count it instead of summing); ``None`` otherwise
+        self.constant_reward = STEP_REWARD if self.goal_reward == STEP_REWARD else None
         self.single_action_space = spaces.Discrete(3)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.single_observation_space = spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float32)
@@ -370,7 +388,7 @@ class MountainCarVectorEnv(VectorEnv):
         self._position_bounds = (np.array(MIN_POSITION), np.array(MAX_POSITION))
         self._goal = (np.array(GOAL_POSITION), np.array(self.goal_velocity))
         # what advance() returns when nothing varies: read-only arrays shared between calls
-        self._reward = np.full(n, -1.0)
+        self._reward = np.full(n, STEP_REWARD)
         self._never = np.zeros(n, dtype=bool)
         for arr in (self._reward, self._never):
             arr.flags.writeable = False
@@ -478,9 +496,12 @@ class MountainCarVectorEnv(VectorEnv):
             np.maximum(p, low, out=p)
             v[wall & (v < 0)] = 0.0  # wall is p == low now
         terminated = p >= goal_position  # the same before and after clipping at high > goal
+        reward = self._reward
         if _count_true(terminated):
             np.minimum(p, high, out=p)
             terminated &= v >= goal_velocity
+            if self.constant_reward is None:
+                reward = np.where(terminated, self.goal_reward, STEP_REWARD)
         self._tick += 1
         # the deadline is the earliest possible truncation: restarts only move it later, so
         # it is brought up to date only when reached
@@ -490,7 +511,7 @@ class MountainCarVectorEnv(VectorEnv):
             truncated = (self._tick - self._began) >= self.max_episode_steps
         else:
             truncated = self._never
-        return self._reward, terminated, truncated
+        return reward, terminated, truncated
 
     def advance(self, actions, *, check: bool = True
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -589,6 +610,8 @@ class MountainCarVectorEnv(VectorEnv):
 # -- the profile ------------------------------------------------------------------------------
 
 ENV_ID = "rdr_advice/MountainCar-v0"
+#: the same world with the goal's reward of [NCA] section 4.1 (0 instead of -1)
+GOAL_ZERO_ID = "rdr_advice/MountainCarGoalZero-v0"
 _KNOWLEDGE = Path(__file__).resolve().parent / "knowledge"
 
 
@@ -619,3 +642,12 @@ def profile():
         knowledge={level: _KNOWLEDGE / f"mc-{level}.rdr"
                    for level in ("full", "half", "quarter", "middle")},
         frame=frame_of_features, max_episode_steps=1000)
+
+
+def goal_zero_profile():
+    """The profile of :data:`GOAL_ZERO_ID`: :func:`profile`'s, for the world whose goal step
+    earns 0 (the oracle, knowledge and learner are the same: they depend on the dynamics,
+    not on the reward)."""
+    from dataclasses import replace
+
+    return replace(profile(), env_id=GOAL_ZERO_ID)

@@ -86,6 +86,10 @@ by the registry's ``TimeLimit``.
 ``info`` also holds ``collided`` (a collision on this step) and ``collisions`` (the count in
 this episode).
 
+Registered as ``rdr_advice/SelfDrivingCar-v0`` (collisions end the episode) and
+``rdr_advice/SelfDrivingCarReset-v0`` (``reset_on_collision=True``: [NCA] section 4.2's rule,
+which the experiments' ``paper`` configuration trains on).
+
 ## Arguments
 
 ``gymnasium.make("rdr_advice/SelfDrivingCar-v0", render_mode=None, fixed_start=False,
@@ -412,6 +416,8 @@ class SelfDrivingCarEnv(gymnasium.Env):
 # -- the profile ------------------------------------------------------------------------------
 
 ENV_ID = "rdr_advice/SelfDrivingCar-v0"
+#: the same world with ``reset_on_collision=True``: [NCA] section 4.2's collision rule
+RESET_ID = "rdr_advice/SelfDrivingCarReset-v0"
 
 
 def profile():
@@ -431,3 +437,12 @@ def profile():
         oracle=lambda actions: SelfDrivingCarOracle(tuple(actions)),
         knowledge={"avoid": Path(__file__).resolve().parent / "knowledge" / "sc-avoid.rdr"},
         no_frame=NO_FRAME_OF_FEATURES, max_episode_steps=3000, collision=EARLY_END)
+
+
+def reset_profile():
+    """The profile of :data:`RESET_ID`: :func:`profile`'s, except that a collision no longer
+    ends an episode (every episode runs to the 3,000-step limit), so the profile names no
+    collision signal (the REPL's pause on a collision needs one)."""
+    from dataclasses import replace
+
+    return replace(profile(), env_id=RESET_ID, collision=None)

@@ -7,7 +7,7 @@ from rdr_advice.errors import ConfigError
 from rdr_advice.experiments import experiment, summarise
 from rdr_advice.experiments.claims import (CLAIMS, NOT_REPRODUCED, PARTLY, REPRODUCED, VERDICTS,
                                            About, AtLeast, Beats, Threshold, evaluate_claims,
-                                           schedules_of)
+                                           schedules_of, sensitivity_claims)
 from rdr_advice.experiments.records import RunRecord
 
 
@@ -190,7 +190,31 @@ def test_claims_are_computed_from_the_records_by_summarise():
     verdicts = {c["claim"]: c["verdict"] for c in summary["claims"]}
     assert verdicts["BPA-R collects more reward per episode than the DQN over the run"] == REPRODUCED
     assert verdicts["NPI-R collects more reward per episode than the DQN over the run"] == REPRODUCED
-    # the runs agree exactly: intervals of width 0, which exist (4 runs) and lie apart
-    assert verdicts["BPA-R needs fewer interactions than NPI-R"] == REPRODUCED
     assert "BPA-R converges earlier than NPI-R" in " ".join(verdicts)
     assert set(summary["claims"][0]) == {"claim", "paper", "ours", "verdict"}
+    # the seed claims two things of the robot; fewer interactions is no paper's claim
+    assert len(summary["claims"]) == 3
+    assert not any("interactions" in c for c in verdicts)
+
+
+def test_every_robot_and_car_claim_quotes_the_sentence_it_comes_from():
+    for name in ("robot", "self-driving-car"):
+        for spec in CLAIMS[name]:
+            assert '"' in spec.paper, spec.claim   # a quoted sentence
+            assert "Fig" in spec.paper or "Table" in spec.paper, spec.claim
+
+
+def test_a_sensitivity_reading_judges_the_same_claims_with_its_agents_in_place():
+    fewer = Beats("pi-r ends with fewer steps than uql", "[NCA] Fig. 6", "final_steps", "lower",
+                  (("pi-r", "uql"),))
+    agents = {"uql": agent(final_steps=(275, 268, 282)),
+              "pi-r": agent(final_steps=(274, 260, 290)),
+              "pi-r@constant": agent(final_steps=(214, 194, 234))}
+    summary = {"experiment": "x", "agents": agents}
+    table = {"x": (fewer,)}
+    (plain,) = evaluate_claims(summary, table=table)
+    (constant,) = sensitivity_claims(summary, "constant", table=table)
+    assert plain.verdict == PARTLY and "pi-r 274" in plain.ours
+    assert constant.claim == plain.claim
+    assert constant.verdict == REPRODUCED and "pi-r 214" in constant.ours
+    assert sensitivity_claims(summary, "linear", table=table) == []

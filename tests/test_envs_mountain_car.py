@@ -357,3 +357,45 @@ def test_advance_does_not_autoreset_and_restart_checks_its_mask():
         vec.reset(options={"seeds": [1]})
     with pytest.raises(ConfigError, match="non-negative ints or numpy SeedSequences"):
         vec.reset(options={"seeds": [1, -2]})
+
+
+def test_the_goal_zero_variant_pays_0_on_the_goal_step_and_minus_1_elsewhere():
+    """[NCA] section 4.1: -1 per step, 0 on reaching the goal (rdr_advice/MountainCarGoalZero-v0);
+    the trajectory is the plain world's, step for step."""
+    plain, zero = gym.make(ID), gym.make(envs.MOUNTAIN_CAR_GOAL_ZERO_ID)
+    assert gym.spec(envs.MOUNTAIN_CAR_GOAL_ZERO_ID).max_episode_steps == 1000
+    for env in (plain, zero):
+        env.reset(seed=3)
+    rewards = {"plain": [], "zero": []}
+    # push with the velocity: reaches the goal well inside the limit
+    obs, _ = zero.reset(seed=3)
+    plain.reset(seed=3)
+    for _ in range(1000):
+        action = 2 if obs[1] >= 0 else 0
+        p_obs, p_reward, p_done, _, _ = plain.step(action)
+        obs, z_reward, z_done, _, _ = zero.step(action)
+        assert np.array_equal(p_obs, obs) and p_done == z_done
+        rewards["plain"].append(p_reward)
+        rewards["zero"].append(z_reward)
+        if z_done:
+            break
+    assert z_done and rewards["plain"][-1] == -1.0 and rewards["zero"][-1] == 0.0
+    assert rewards["zero"][:-1] == rewards["plain"][:-1] == [-1.0] * (len(rewards["zero"]) - 1)
+
+
+def test_the_goal_zero_vector_env_pays_0_where_a_car_reaches_the_goal():
+    vec = MountainCarVectorEnv(num_envs=3, goal_reward=0.0)
+    assert vec.constant_reward is None and MountainCarVectorEnv(num_envs=1).constant_reward == -1
+    vec.reset(seed=0, options={"positions": [0.49, -0.5, 0.49]})
+    vec.velocity[:] = [0.05, 0.0, -0.01]
+    reward, terminated, _ = vec.advance(np.array([2, 1, 0]))
+    assert terminated.tolist() == [True, False, False]
+    assert reward.tolist() == [0.0, -1.0, -1.0]
+
+
+@pytest.mark.parametrize("bad", [True, "0", float("nan"), float("inf"), None])
+def test_a_bad_goal_reward_is_refused(bad):
+    with pytest.raises(ConfigError, match="goal_reward must be a finite number"):
+        MountainCarEnv(goal_reward=bad)
+    with pytest.raises(ConfigError, match="goal_reward must be a finite number"):
+        MountainCarVectorEnv(goal_reward=bad)

@@ -213,3 +213,25 @@ def test_bad_start_poses_are_rejected(pose):
 def test_options_must_be_booleans():
     with pytest.raises(ConfigError, match="reset_on_collision must be True or False"):
         SelfDrivingCarEnv(reset_on_collision="yes")
+
+
+def test_the_reset_variant_id_is_the_papers_collision_rule_and_ends_only_at_the_limit():
+    """rdr_advice/SelfDrivingCarReset-v0 ([NCA] 4.2): collisions cost -100 and reset the car;
+    no collision ends an episode, the 3,000-step limit does."""
+    import envs
+
+    env = gym.make(envs.CAR_RESET_ID)
+    assert env.unwrapped.reset_on_collision and env.spec.max_episode_steps == 3000
+    env.reset(seed=5)
+    rng = np.random.default_rng(5)
+    collisions = steps = 0
+    while True:
+        _, reward, terminated, truncated, info = env.step(int(rng.integers(5)))
+        steps += 1
+        assert not terminated
+        collisions += info["collided"]
+        if info["collided"]:
+            assert reward == -100.0 and info["features"]["speed"] == 1.0
+        if truncated:
+            break
+    assert steps == 3000 and collisions == info["collisions"] > 0

@@ -33,7 +33,7 @@ def reference(tmp_path_factory):
 def test_outputs_have_the_documented_shape(reference):
     summary = json.loads((reference / "summary.json").read_text())
     assert {k: summary[k] for k in ("experiment", "env", "runs", "episodes", "seed")} == {
-        "experiment": "mountain-car", "env": "rdr_advice/MountainCar-v0", "runs": 3,
+        "experiment": "mountain-car", "env": "rdr_advice/MountainCarGoalZero-v0", "runs": 3,
         "episodes": 3, "seed": 5}
     assert list(summary["agents"]) == AGENTS.split(",")
     for key, agent in summary["agents"].items():
@@ -410,8 +410,9 @@ def test_plots_draw_95_percent_bands_and_name_the_runs(tmp_path, monkeypatch):
                         lambda self, t, *a, **k: captions.append(t) or title(self, t, *a, **k))
     write_outputs(experiment("mountain-car"), _records(episodes=120), tmp_path, runs=4,
                   episodes=120, seed=0)
-    # two figures x two panels holding pi-r (UQL + PI-R in each), as wide as the smoothed curve
-    assert len(bands) == 8 and all(len(x) == 120 - 2 + 1 for x, lo, hi in bands)
+    # two figures x three panels holding pi-r (UQL + PI-R in each: informative persistent,
+    # PPR or not, the text's decay or constant psi), as wide as the smoothed curve
+    assert len(bands) == 12 and all(len(x) == 120 - 2 + 1 for x, lo, hi in bands)
     assert all((lo <= hi).all() and (lo < hi).any() for x, lo, hi in bands)
     captions = [" ".join(c.split()) for c in captions]  # captions wrap to the figure's width
     figure_captions = [c for c in captions if "steps per episode" in c or "reward per" in c
@@ -589,3 +590,87 @@ def test_the_car_report_splits_the_episodes_that_reach_the_step_limit(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "## Episodes that reach the 3,000-step limit" in report
     assert "| uql | 1.7 [" in report and "| 2 of 3 | 6.5 [" in report
+
+
+def test_the_car_summary_works_when_every_episode_reaches_the_limit(tmp_path):
+    """Under the paper's collision reset only the limit ends an episode: the split has no
+    episode that ended before it, and the summary, claims and report still work."""
+    import numpy as np
+
+    from rdr_advice.experiments import experiment, summarise
+    from rdr_advice.experiments.outputs import write_outputs
+    from rdr_advice.experiments.records import RunRecord
+
+    def runs(key, level):
+        return [RunRecord.from_arrays(key, r, r, np.full(5, 3000), np.full(5, level + r),
+                                      np.zeros(5, dtype=int)) for r in range(3)]
+
+    records = {"uql": runs("uql", 1800.0), "state-avoid": runs("state-avoid", 2500.0),
+               "rule-avoid": runs("rule-avoid", 2400.0)}
+    summary = summarise(experiment("self-driving-car"), records, runs=3, episodes=5, seed=0)
+    agent = summary["agents"]["uql"]
+    assert agent["ended_runs"] == 0 and "ended_reward" not in agent
+    assert agent["limit_episodes"]["mean"] == 5 and agent["peak_mean_steps"] == 3000
+    verdicts = {c["claim"]: c["verdict"] for c in summary["claims"]}
+    assert verdicts["state-avoid collects more reward per episode than UQL over the run"] == \
+        "reproduced"
+    # every episode lasts 3,000 steps: the steps half and the limit sentence cannot hold
+    assert verdicts["state-avoid and rule-avoid each drive more steps per episode than UQL "
+                    "over the run"] == "not reproduced"
+    limit = [c for c in summary["claims"] if "3,000-step limit" in c["claim"]]
+    assert limit[0]["verdict"] == "not reproduced" and "contradicts" in limit[0]["paper"]
+    write_outputs(experiment("self-driving-car"), records, tmp_path, runs=3, episodes=5, seed=0,
+                  plots=False)
+    report = (tmp_path / "report.md").read_text()
+    assert "Every episode of every agent ran to the 3,000-step limit" in report
+
+
+def test_the_mountain_car_report_gives_each_verdict_under_the_text_and_constant_psi(tmp_path):
+    import numpy as np
+
+    from rdr_advice.experiments import experiment, summarise
+    from rdr_advice.experiments.outputs import write_outputs
+    from rdr_advice.experiments.records import RunRecord
+
+    def runs(key, level):
+        return [RunRecord.from_arrays(key, r, r, np.full(20, level + r), -np.full(20, level + r),
+                                      np.zeros(20, dtype=int)) for r in range(3)]
+
+    records = {"uql": runs("uql", 275), "pi-r": runs("pi-r", 276),
+               "pi-r@constant": runs("pi-r@constant", 214), "pi-r-noppr": runs("pi-r-noppr", 180)}
+    exp = experiment("mountain-car")
+    summary = summarise(exp, records, runs=3, episodes=20, seed=0, setup={"name": "paper"})
+    constant = summary["sensitivity"]["constant"]
+    assert "sensitivity reading" in constant["label"]
+    ours = {c["claim"]: c["verdict"] for c in summary["claims"]}
+    theirs = {c["claim"]: c["verdict"] for c in constant["claims"]}
+    claim = "PI-R (with PPR) ends with fewer steps than UQL"
+    assert ours[claim] == "not reproduced" and theirs[claim] == "reproduced"
+    write_outputs(exp, records, tmp_path, runs=3, episodes=20, seed=0, plots=False,
+                  setup={"name": "paper"})
+    report = (tmp_path / "report.md").read_text()
+    assert "| ours: paper | verdict: paper | ours: constant | verdict: constant |" in report
+    row = next(line for line in report.splitlines() if line.startswith(f"| {claim} |"))
+    assert row.count("**not reproduced**") == 1 and row.count("**reproduced**") == 1
+    assert "**What this scale decides:**" in report
+
+
+def test_the_robot_report_gives_interactions_as_figures_not_as_a_claim(tmp_path):
+    import numpy as np
+
+    from rdr_advice.experiments import experiment
+    from rdr_advice.experiments.outputs import write_outputs
+    from rdr_advice.experiments.records import RunRecord
+
+    records = {key: [RunRecord.from_arrays(key, r, r, np.full(10, 200), np.full(10, level),
+                                           np.full(10, inter)) for r in range(2)]
+               for key, level, inter in (("dqn", 10.0, 0), ("npi-r", 50.0, 30),
+                                         ("bpa-r", 60.0, 28))}
+    write_outputs(experiment("robot"), records, tmp_path, runs=2, episodes=10, seed=0,
+                  plots=False)
+    report = (tmp_path / "report.md").read_text()
+    claims = report.split("## Claims")[1].split("## Configuration")[0]
+    assert "interactions" not in claims.lower().replace("interactions are means", "")
+    section = report.split("## Interactions (figures, not a claim)")[1].split("##")[0]
+    assert "while maintaining the number of interactions" in section
+    assert "| npi-r | 300.0 [300.0, 300.0] |" in section and "| bpa-r | 280.0 [280.0, 280.0] |" in section

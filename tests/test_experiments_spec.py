@@ -13,8 +13,16 @@ from rdr_advice.experiments.records import load_run, save_run
 def test_the_three_experiments_and_their_agent_keys():
     assert set(EXPERIMENTS) == {"mountain-car", "self-driving-car", "robot", "robot-k", "ppr-study"}
     mc = experiment("mountain-car")
-    assert (mc.runs, mc.episodes, mc.env) == (100, 500, "rdr_advice/MountainCar-v0")
-    assert len(mc.agents) == 25 and mc.agents[0] == "uql"
+    assert (mc.runs, mc.episodes, mc.env) == (100, 500, "rdr_advice/MountainCarGoalZero-v0")
+    # the paper's 25 agents, then the 17 that use PPR again under constant psi (sensitivity)
+    assert len(mc.agents) == 42 and mc.agents[0] == "uql" and mc.agents[25] == "pi-o@constant"
+    assert not any(k.startswith(("uql@", "npi", "npe", "pi-r-noppr@")) for k in mc.agents[25:])
+    assert mc.setup("paper").ppr == {"schedule": "episode-multiplicative", "psi": 0.8,
+                                     "decay": 0.05}
+    assert mc.setup("ours").env == "rdr_advice/MountainCar-v0"
+    car = experiment("self-driving-car")
+    assert car.setup("paper").env == "rdr_advice/SelfDrivingCarReset-v0"
+    assert car.setup("ours").env == "rdr_advice/SelfDrivingCar-v0"
     assert experiment("self-driving-car").agents == ("uql", "state-avoid", "rule-avoid", "bpa-r")
     assert experiment("robot").agents == ("dqn", "npi-r", "bpa-r")
 

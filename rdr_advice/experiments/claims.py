@@ -10,7 +10,9 @@ Metrics (:data:`METRICS`) are summary keys of each agent: ``final_steps``, ``fin
 whole run), ``total_steps``, ``total_interactions`` (per run), ``run_interaction_rate`` (a
 run's interactions over its steps), ``converged_episode`` (see
 :func:`~rdr_advice.experiments.statistics.convergence_episodes`), each a mean over runs with
-its interval, and ``longest_episode`` (the most steps of any episode of any run; no interval).
+its interval, ``longest_episode`` (the most steps of any episode of any run; no interval) and
+``peak_mean_steps`` (the highest point of the mean steps-per-episode curve over runs, what a
+paper's figure of mean steps shows; no interval).
 
 Verdict rules (``reproduced``, ``partly``, ``not reproduced``):
 
@@ -56,7 +58,8 @@ from .paper import INFERRED_STEPS_PER_RUN
 from .statistics import Interval, intervals_overlap
 
 __all__ = ["REPRODUCED", "PARTLY", "NOT_REPRODUCED", "VERDICTS", "METRICS", "Claim", "Beats",
-           "AtLeast", "Threshold", "About", "CLAIMS", "evaluate_claims", "schedules_of"]
+           "AtLeast", "Threshold", "About", "CLAIMS", "evaluate_claims", "sensitivity_claims",
+           "schedules_of"]
 
 REPRODUCED = "reproduced"
 PARTLY = "partly"
@@ -74,8 +77,9 @@ METRICS = {
     "run_interaction_rate": ("share of steps with an interaction", "%"),
     "converged_episode": ("episode of convergence", "episode"),
     "longest_episode": ("longest episode", "steps"),
+    "peak_mean_steps": ("highest mean steps per episode (the mean curve's peak)", "steps"),
 }
-_SCALAR_METRICS = ("longest_episode",)
+_SCALAR_METRICS = ("longest_episode", "peak_mean_steps")
 _BETTER = ("lower", "higher")
 _OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
@@ -351,11 +355,37 @@ def evaluate_claims(summary: Mapping, *, table: Mapping[str, Sequence[ClaimSpec]
     return claims
 
 
+def sensitivity_claims(summary: Mapping, reading: str, *,
+                       table: Mapping[str, Sequence[ClaimSpec]] | None = None) -> list[Claim]:
+    """The claims of :func:`evaluate_claims` judged under a sensitivity ``reading``: every agent
+    key ``KEY@reading`` of ``summary["agents"]`` stands in for ``KEY`` (the agent trained again
+    under the reading), the other variant keys are left out and the plain keys without such a
+    stand-in are kept (agents the reading does not change). ``[]`` when no key holds the
+    reading. The claims keep the plain keys' names, so the two lists pair up claim by claim.
+    """
+    try:
+        name, agents = summary["experiment"], summary["agents"]
+    except (KeyError, TypeError):
+        raise ConfigError("sensitivity_claims needs a summary with 'experiment' and "
+                          "'agents'") from None
+    suffix = f"@{reading}"
+    stand_ins = {k[:-len(suffix)]: v for k, v in agents.items() if k.endswith(suffix)}
+    if not stand_ins:
+        return []
+    read = {k: v for k, v in agents.items() if "@" not in k}
+    read.update(stand_ins)
+    return evaluate_claims({"experiment": name, "agents": read}, table=table)
+
+
 _LEVELS = ("full", "half", "quarter", "middle")
 _USERS = ("o", "r", "p")
 _PERSISTENT = ("pi-*", "pe-*", "state-*", "rule-*", "bpa-*", "broad-*")
 _PI_O = INFERRED_STEPS_PER_RUN["pi-o"]
 _PE_O = INFERRED_STEPS_PER_RUN["pe-o"]
+_CAR_BEAT = ("seed: \"Both agents outperformed the unassisted Q-Learning agent, both achieving a "
+             "higher step count and reward\" (seed Fig. 6; [NCA] Fig. 9, Table 7)")
+_ROBOT_BEAT = ("seed: \"Both agents supported by the trainer obtain better results than "
+               "baseline RL\" (seed Fig. 7)")
 
 #: experiment name -> the claims checked on it (see the module docstring)
 CLAIMS: dict[str, tuple[ClaimSpec, ...]] = {
@@ -370,7 +400,8 @@ CLAIMS: dict[str, tuple[ClaimSpec, ...]] = {
               "[NCA] Fig. 6: PI-R with PPR beats unassisted Q-learning",
               "run_steps", "lower", (("pi-r", "uql"),)),
         Threshold("every persistent agent interacts on fewer than 1% of its steps",
-                  "seed: all persistent agents used direct interaction on fewer than 1% of steps",
+                  "seed: \"All persistent agents measured less than 1% of steps with direct "
+                  "user interaction\"",
                   "run_interaction_rate", _PERSISTENT, "<", 0.01),
         Beats("rule-based users need at most a tenth of the interactions of state-based users "
               "with the same knowledge",
@@ -390,39 +421,36 @@ CLAIMS: dict[str, tuple[ClaimSpec, ...]] = {
     ),
     "self-driving-car": (
         Beats("state-avoid collects more reward per episode than UQL over the run",
-              "[NCA] Table 7 and the seed: both assisted agents beat unassisted Q-learning in "
-              "steps and reward", "run_reward", "higher", (("state-avoid", "uql"),)),
+              _CAR_BEAT, "run_reward", "higher", (("state-avoid", "uql"),)),
         Beats("rule-avoid collects more reward per episode than UQL over the run",
-              "[NCA] Table 7 and the seed: both assisted agents beat unassisted Q-learning in "
-              "steps and reward", "run_reward", "higher", (("rule-avoid", "uql"),)),
+              _CAR_BEAT, "run_reward", "higher", (("rule-avoid", "uql"),)),
         Beats("state-avoid and rule-avoid each drive more steps per episode than UQL over the "
-              "run", "[NCA] Table 7 and the seed: both assisted agents beat unassisted "
-              "Q-learning in steps and reward", "run_steps", "higher",
+              "run", _CAR_BEAT + ". Under [NCA] 4.2's reset rule every episode lasts 3,000 "
+              "steps, so this half of the sentence cannot hold there (the paper's own "
+              "contradiction)", "run_steps", "higher",
               (("state-avoid", "uql"), ("rule-avoid", "uql"))),
         Beats("rule-avoid needs fewer interactions than state-avoid",
-              "[NCA] Table 7: 2 (rule-based) against 232 (state-based) interactions",
+              "[NCA] Table 7 and the seed: \"the number of interactions when using the "
+              "state-based advice approach is 232 and when using broad advice is only 2\"",
               "total_interactions", "lower", (("rule-avoid", "state-avoid"),)),
-        Threshold("neither state-avoid nor rule-avoid reaches the 3,000-step limit",
-                  "seed: the agents never reached the 3,000-step limit",
-                  "longest_episode", ("state-avoid", "rule-avoid"), "<", 3000),
+        Threshold("neither state-avoid's nor rule-avoid's mean steps per episode reach the "
+                  "3,000-step limit",
+                  "seed: \"Figure [6a] shows that the agents never reached the 3000 step "
+                  "limit\" (a figure of mean steps). The paper contradicts itself here: under [NCA] "
+                  "4.2's reset rule only the limit ends an episode",
+                  "peak_mean_steps", ("state-avoid", "rule-avoid"), "<", 3000),
     ),
     "robot": (
         Beats("BPA-R collects more reward per episode than the DQN over the run",
-              "[SEN]: both advised agents beat the DQN baseline",
-              "run_reward", "higher", (("bpa-r", "dqn"),)),
+              _ROBOT_BEAT, "run_reward", "higher", (("bpa-r", "dqn"),)),
         Beats("NPI-R collects more reward per episode than the DQN over the run",
-              "[SEN]: both advised agents beat the DQN baseline",
-              "run_reward", "higher", (("npi-r", "dqn"),)),
-        Beats("BPA-R needs fewer interactions than NPI-R",
-              "[SEN]: broad-persistent advice keeps the trainer's interactions low",
-              "total_interactions", "lower", (("bpa-r", "npi-r"),)),
-        AtLeast("BPA-R ends with at least NPI-R's reward",
-                "[SEN]: the persistent agent converges slightly earlier than the "
-                "non-persistent one", "final_reward", "higher", "bpa-r", "npi-r"),
-        Beats("BPA-R converges earlier than NPI-R (the first episode at which a run's moving "
-              "average of reward covers 90% of the way to its final level)",
-              "[SEN]: the persistent agent converges slightly earlier than the "
-              "non-persistent one", "converged_episode", "lower", (("bpa-r", "npi-r"),)),
+              _ROBOT_BEAT, "run_reward", "higher", (("npi-r", "dqn"),)),
+        Beats("BPA-R converges earlier than NPI-R (converged: the first episode at which a "
+              "run's moving average of reward, over its last-10% window, covers 90% of the way "
+              "from its first window's level to its last's)",
+              "seed: \"the persistent agent achieves convergence results slightly earlier than "
+              "its non-persistent counterpart\" (seed Fig. 7)", "converged_episode", "lower",
+              (("bpa-r", "npi-r"),)),
     ),
     "ppr-study": (
         Beats("pi-r@{schedule} ends with fewer steps than uql",

@@ -7,6 +7,9 @@
      "config": the experiment's configuration (the ``setup`` given to write_outputs),
      "grid": the grid file's parsed form (only for a user's grid: grid.py),
      "claims": [{"claim", "paper", "ours", "verdict"}, ...]   (see claims.py; [] for a grid),
+     "sensitivity": {READING: {"label", "claims": [...]}}   (only for an experiment with
+        sensitivity readings whose KEY@READING agents were run: the same claims judged with
+        them in place of KEY; claims.sensitivity_claims),
      "agents": {KEY: {
         "runs", "episodes",
         "steps_per_episode": [mean over runs, per episode], "reward_per_episode": [...],
@@ -24,6 +27,7 @@
         "converged_episode": statistics.convergence_episodes of each run's reward,
         -- and --
         "longest_episode": the most steps of any episode of any run,
+        "peak_mean_steps": the highest value of steps_per_episode (the mean curve's peak),
         -- only for experiments with a success_steps limit (an episode that ends before it
            reached the goal) --
         "success_per_episode": [share of runs whose episode succeeded],
@@ -34,7 +38,8 @@
         "runs_reaching_limit": runs with one, "ended_runs": runs with an episode ending
             before the limit,
         "ended_reward", "ended_steps": {"mean", "ci95"} of each run's mean per episode over
-            its episodes that end before the limit (runs without one left out),
+            its episodes that end before the limit (runs without one left out; absent when
+            no run has one),
         -- only when some agent has greedy evaluations --
         "greedy_at": [episodes trained before each evaluation],
         "greedy_steps", "greedy_reward": [mean over runs per evaluation point],
@@ -74,7 +79,7 @@ from ..agent_names import AGENT_NAMES
 from ..errors import ConfigError
 from ..extras import require
 from ..store import atomic_write_bytes, atomic_write_text
-from .claims import VERDICTS, evaluate_claims
+from .claims import PARTLY, VERDICTS, evaluate_claims, sensitivity_claims
 from .paper import TABLE5, TABLE6, TABLE7
 from .records import RunRecord
 from .spec import AgentOptions, Experiment
@@ -198,6 +203,7 @@ def _agent_summary(key: str, recs: Sequence[RunRecord], episodes: int, greedy: b
         "run_interaction_rate": mean_interval(rates, what=key).to_json(digits=9),
         "converged_episode": mean_interval(convergence_episodes(reward), what=key).to_json(),
         "longest_episode": int(steps.max()),
+        "peak_mean_steps": round(float(steps.mean(axis=0).max()), 6),
     }
     if success_steps is not None:
         succeeded = (steps < success_steps).astype(np.float64)
@@ -221,18 +227,22 @@ def _agent_summary(key: str, recs: Sequence[RunRecord], episodes: int, greedy: b
 def _limit_split(key: str, steps: np.ndarray, reward: np.ndarray, limit: int) -> dict:
     """The episodes that reach the step ``limit`` apart from those that end before it: how
     many reach it (per run, and the runs with any), and each run's mean reward and steps per
-    episode over the episodes that end before it (runs without one left out)."""
+    episode over the episodes that end before it (runs without one left out; where no run has
+    one, as in a world where only the limit ends an episode, ``ended_runs`` is 0 and the two
+    means are absent)."""
     cut = steps >= limit
     ended = ~cut
     kept = ended.any(axis=1)
-    counts = ended.sum(axis=1)[kept]
-    ended_reward = np.where(ended, reward, 0.0).sum(axis=1)[kept] / counts
-    ended_steps = np.where(ended, steps, 0).sum(axis=1)[kept] / counts
-    return {"limit_episodes": mean_interval(cut.sum(axis=1), what=key).to_json(),
-            "runs_reaching_limit": int(cut.any(axis=1).sum()),
-            "ended_runs": int(kept.sum()),
-            "ended_reward": mean_interval(ended_reward, what=key).to_json(),
-            "ended_steps": mean_interval(ended_steps, what=key).to_json()}
+    split = {"limit_episodes": mean_interval(cut.sum(axis=1), what=key).to_json(),
+             "runs_reaching_limit": int(cut.any(axis=1).sum()),
+             "ended_runs": int(kept.sum())}
+    if kept.any():
+        counts = ended.sum(axis=1)[kept]
+        split["ended_reward"] = mean_interval(
+            np.where(ended, reward, 0.0).sum(axis=1)[kept] / counts, what=key).to_json()
+        split["ended_steps"] = mean_interval(
+            np.where(ended, steps, 0).sum(axis=1)[kept] / counts, what=key).to_json()
+    return split
 
 
 def _config(exp: Experiment, setup: dict | None) -> dict:
@@ -273,6 +283,13 @@ def summarise(exp: Experiment, records: Mapping[str, Sequence[RunRecord]], *, ru
         claims = []
     else:
         claims = evaluate_claims({"experiment": exp.name, "agents": agents})
+        readings = {name: sensitivity_claims({"experiment": exp.name, "agents": agents}, name)
+                    for name in exp.sensitivity}
+        readings = {name: found for name, found in readings.items() if found}
+        if readings:
+            summary["sensitivity"] = {
+                name: {"label": exp.sensitivity[name], "claims": [c.to_json() for c in found]}
+                for name, found in readings.items()}
     summary["claims"] = [c.to_json() for c in claims]
     summary["agents"] = agents
     return summary
@@ -727,11 +744,48 @@ def _claims_section(summary: dict) -> list[str]:
              "partly when some do; \"about V\" is reproduced within 25% of V, partly within "
              "50%.", ""]
     counts = {v: sum(c["verdict"] == v for c in claims) for v in VERDICTS}
-    lines += [", ".join(f"{n} {v}" for v, n in counts.items()) + f" (of {len(claims)}).", "",
-              "| claim | paper | ours | verdict |", "|---|---|---|---|"]
+    lines.append(", ".join(f"{n} {v}" for v, n in counts.items()) + f" (of {len(claims)}), "
+                 f"under this configuration ({summary.get('config', {}).get('name', '?')}).")
+    open_claims = [c["claim"] for c in claims if c["verdict"] == PARTLY]
+    lines.append(f"**What this scale decides:** {len(claims) - len(open_claims)} of "
+                 f"{len(claims)} claims (reproduced, or not reproduced). "
+                 + (f"The {len(open_claims)} marked partly are not settled: "
+                    + "; ".join(f"\"{_md(c)}\"" for c in open_claims)
+                    + ". For a comparison, partly means the mean is on the paper's side but the "
+                    "intervals overlap (or an agent has one run), which more runs can settle "
+                    f"(`rdr-advice experiment {summary['experiment']} --runs N`; the paper's "
+                    "scale is the default); for a bound, that only some agents meet it."
+                    if open_claims else "Every claim is decided at this scale."))
+    readings = summary.get("sensitivity", {})
+    for name, reading in readings.items():
+        counts = {v: sum(c["verdict"] == v for c in reading["claims"]) for v in VERDICTS}
+        lines.append(f"Under the sensitivity reading `{name}` ({reading['label']}; its agents "
+                     f"are the keys `KEY@{name}`): "
+                     + ", ".join(f"{n} {v}" for v, n in counts.items())
+                     + f" (of {len(reading['claims'])}).")
+    lines.append("")
+    if not readings:
+        lines += ["| claim | paper | ours | verdict |", "|---|---|---|---|"]
+        for c in claims:
+            lines.append(f"| {_md(c['claim'])} | {_md(c['paper'])} | {_md(c['ours'])} | "
+                         f"**{c['verdict']}** |")
+        return lines + [""]
+    config = summary.get("config", {}).get("name", "this configuration")
+    head = f"| claim | paper | ours: {_md(config)} | verdict: {_md(config)} |"
+    rule = "|---|---|---|---|"
+    for name in readings:
+        head += f" ours: {name} | verdict: {name} |"
+        rule += "---|---|"
+    lines += [head, rule]
+    by_reading = [{c["claim"]: c for c in r["claims"]} for r in readings.values()]
     for c in claims:
-        lines.append(f"| {_md(c['claim'])} | {_md(c['paper'])} | {_md(c['ours'])} | "
-                     f"**{c['verdict']}** |")
+        row = (f"| {_md(c['claim'])} | {_md(c['paper'])} | {_md(c['ours'])} | "
+               f"**{c['verdict']}** |")
+        for found in by_reading:
+            other = found.get(c["claim"])
+            row += (f" {_md(other['ours'])} | **{other['verdict']}** |" if other is not None
+                    else " not run | - |")
+        lines.append(row)
     return lines + [""]
 
 
@@ -789,6 +843,8 @@ def _report(exp: Experiment, summary: dict, plots: Sequence[str]) -> str:
         for label, (key, n) in TABLE7.items():
             lines.append(f"| {label} ({key}) | {n} | {_cell(agents, key)} |")
         lines.append("")
+    if exp.name == "robot":
+        lines += _robot_interactions_section(agents)
     k = summary["final_episodes"]
     lines += ["## Every agent", "",
               f"Final: each run's mean per episode over its last {k} episode"
@@ -819,6 +875,26 @@ def _report(exp: Experiment, summary: dict, plots: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+def _robot_interactions_section(agents: dict) -> list[str]:
+    """The robot's interactions as figures beside each other, not as a claim: no paper claims
+    that the persistent robot agent asks less."""
+    rows = [key for key in ("npi-r", "bpa-r") if key in agents]
+    if not rows:
+        return []
+    lines = ["## Interactions (figures, not a claim)", "",
+             "No paper claims fewer interactions for the persistent robot agent: [SEN]'s "
+             "abstract says broad-persistent advice improves reward \"while maintaining the "
+             "number of interactions\", its code asks the trainer at every decision it is "
+             "available for (Code/controllers/Supervisor.py), and the seed leaves answering "
+             "from memory without asking to future work (its Conclusions).", "",
+             "| agent | interactions / run | % of steps |", "|---|---|---|"]
+    for key in rows:
+        a = agents[key]
+        lines.append(f"| {key} | {_ci(a['total_interactions'], a['runs'])} | "
+                     f"{100 * a['interaction_rate']:.3f}% |")
+    return lines + [""]
+
+
 def _success_section(exp: Experiment, agents: dict, final: int) -> list[str]:
     rows = [(key, a) for key, a in agents.items() if "success_rate" in a]
     if not rows:
@@ -838,26 +914,33 @@ def _success_section(exp: Experiment, agents: dict, final: int) -> list[str]:
 
 
 def _limit_section(exp: Experiment, agents: dict) -> list[str]:
-    rows = [(key, a) for key, a in agents.items() if "ended_reward" in a]
+    rows = [(key, a) for key, a in agents.items() if "limit_episodes" in a]
     if not rows:
         return []
     limit = exp.episode_limit
-    lines = [f"## Episodes that reach the {limit:,}-step limit", "",
-             f"An episode that survives is cut at {limit:,} steps; the authors' agents never "
-             "reached the limit, ours do (a circle without a crash), and one such episode's "
-             f"reward (the speed at each of its {limit:,} steps) outweighs dozens of others, so "
-             "these episodes decide much of each run's mean. Here they are counted, and the "
-             "reward and steps per episode are given over the episodes that end before the "
-             "limit (each run's mean over those episodes, then the mean over runs [95% t "
-             "interval]; runs without one are left out). This split is ours, not a claim of "
-             "the paper.", "",
-             "| agent | limit episodes / run | runs with one | reward, episodes ending before "
-             "the limit | steps, the same episodes |", "|---|---|---|---|---|"]
+    lines = [f"## Episodes that reach the {limit:,}-step limit", ""]
+    if not any(a["ended_runs"] for _, a in rows):
+        return lines + [f"Every episode of every agent ran to the {limit:,}-step limit: in this "
+                        "world only the limit ends an episode (a collision resets the car), so "
+                        "steps per episode cannot tell the agents apart and reward decides.",
+                        ""]
+    lines += [f"An episode that survives is cut at {limit:,} steps; the authors' agents never "
+              "reached the limit, ours do (a circle without a crash), and one such episode's "
+              f"reward (the speed at each of its {limit:,} steps) outweighs dozens of others, so "
+              "these episodes decide much of each run's mean. Here they are counted, and the "
+              "reward and steps per episode are given over the episodes that end before the "
+              "limit (each run's mean over those episodes, then the mean over runs [95% t "
+              "interval]; runs without one are left out). This split is ours, not a claim of "
+              "the paper.", "",
+              "| agent | limit episodes / run | runs with one | reward, episodes ending before "
+              "the limit | steps, the same episodes |", "|---|---|---|---|---|"]
     for key, a in rows:
         n = a["runs"]
+        ended = (f"{_ci(a['ended_reward'], a['ended_runs'])} | "
+                 f"{_ci(a['ended_steps'], a['ended_runs'])}" if a["ended_runs"]
+                 else "no episode ended before the limit | -")
         lines.append(f"| {key} | {_ci(a['limit_episodes'], n)} | {a['runs_reaching_limit']} "
-                     f"of {n} | {_ci(a['ended_reward'], a['ended_runs'])} | "
-                     f"{_ci(a['ended_steps'], a['ended_runs'])} |")
+                     f"of {n} | {ended} |")
     return lines + [""]
 
 

@@ -15,7 +15,8 @@ from typing import Any
 from ..agent_names import AgentSpec, resolve_agent
 from ..errors import ConfigError, suggestion
 
-__all__ = ["Experiment", "Setup", "Variant", "AgentOptions", "EXPERIMENTS", "PPR_STUDY_SCHEDULES", "ROBOT_K_SWEEP",
+__all__ = ["Experiment", "Setup", "Variant", "AgentOptions", "EXPERIMENTS", "PPR_STUDY_SCHEDULES",
+           "PAPER_PPR", "SENSITIVITY_READINGS", "ROBOT_K_SWEEP",
            "experiment", "select_agents"]
 
 
@@ -100,6 +101,10 @@ class Experiment:
     whether its learners train many runs as one batch (the tabular agents) or one run at a
     time (the DQN), which decides how the runner cuts the runs into units.
 
+    ``sensitivity`` names the readings (variant suffixes, ``pi-r@constant`` has ``constant``)
+    under which its claims are judged a second time, beside the configuration's own verdicts,
+    each with a label for reports (:func:`rdr_advice.experiments.claims.sensitivity_claims`).
+
     An experiment of a user's grid file (:func:`rdr_advice.experiments.grid.load_grid`) has
     ``grid``, the file's parsed form as JSON (``None`` for the paper's experiments: only those
     are set beside the paper's tables and claims), and ``agent_options``, each key's
@@ -122,6 +127,7 @@ class Experiment:
     episode_limit: int | None = None
     agent_options: Mapping[str, AgentOptions] = field(default_factory=dict)
     grid: Mapping[str, Any] | None = None
+    sensitivity: Mapping[str, str] = field(default_factory=dict)
 
     def setup(self, name: str | None = None) -> Setup:
         """The set-up called ``name`` (default: ``default_setup``); ``ConfigError`` listing the
@@ -147,6 +153,7 @@ PPR_STUDY_SCHEDULES: dict[str, dict] = {
     "floor-0.5": {"schedule": "episode-absolute", "decay": 0.05, "floor": 0.5},
     "mult-0.005": {"schedule": "episode-multiplicative", "decay": 0.005},
     "mult-0.01": {"schedule": "episode-multiplicative", "decay": 0.01},
+    "mult-0.05": {"schedule": "episode-multiplicative", "decay": 0.05},
     "entry-use": {"schedule": "entry-use", "decay": 0.05},
     "entry-step": {"schedule": "entry-step", "decay": 0.05},
 }
@@ -157,6 +164,7 @@ _SCHEDULE_LABELS = {
     "floor-0.5": "psi 0.8, -0.05 per episode, never below 0.5",
     "mult-0.005": "psi 0.8 x 0.995 per episode",
     "mult-0.01": "psi 0.8 x 0.99 per episode",
+    "mult-0.05": "psi 0.8 x 0.95 per episode (the 'paper' configuration's reading of [NCA])",
     "entry-use": "a rate per stored state: 0.8, -0.05 each time it is followed",
     "entry-step": "a rate per stored state: 0.8, -0.05 every step ([SEN] code's PPR.step)",
 }
@@ -178,15 +186,24 @@ _ROBOT_K_VARIANTS = {
 }
 
 _MC = "rdr_advice/MountainCar-v0"
+_MC_GOAL_ZERO = "rdr_advice/MountainCarGoalZero-v0"
 _CAR = "rdr_advice/SelfDrivingCar-v0"
+_CAR_RESET = "rdr_advice/SelfDrivingCarReset-v0"
 _ROOM = "rdr_advice/DomesticRobot-v0"
 _ARENA = "rdr_advice/DomesticRobotArena-v0"
 
-#: the tabular experiments' "paper" PPR, chosen from the PPR study (docs/results.md)
-PAPER_PPR = {"schedule": "constant", "psi": 0.8}
-_PAPER_PPR_SOURCE = ("our reading, from the PPR study: [NCA]'s 'decreases by 5% each episode' "
-                     "cannot give the counts of its Table 5 (PI-O 253 interactions at 0.46% of "
-                     "steps need about 55,000 steps per run), constant psi comes closest")
+#: the tabular experiments' "paper" PPR: [NCA]'s text, read as a relative decay
+PAPER_PPR = {"schedule": "episode-multiplicative", "psi": 0.8, "decay": 0.05}
+_PAPER_PPR_SOURCE = ("[NCA] text: psi starts at 0.8 and 'decreases by 5% each episode', read as "
+                     "x0.95 per episode: a decrease 'by 5%' of a quantity is relative, and the "
+                     "seed's Fig. 2 says psi 'decays over time'; -0.05 per episode, the other "
+                     "reading, is the 'ours' configuration. Chosen from the text, not from "
+                     "results")
+#: the sensitivity readings of the mountain-car experiment: the agents that use PPR trained
+#: again with another schedule (``pi-r@constant``), judged against the same claims
+SENSITIVITY_READINGS: dict[str, dict] = {"constant": {"schedule": "constant", "psi": 0.8}}
+_SENSITIVITY_LABELS = {"constant": "constant psi 0.8 (never decays): a sensitivity reading, "
+                                   "not the paper's text"}
 _OURS_PPR = {"schedule": "episode-absolute", "psi": 0.8, "decay": 0.05}
 _OURS_PPR_SOURCE = "[NCA] text 'decreases by 5% each episode' read as -0.05 per episode"
 _TABULAR_SOURCES = {"q_learning": "[NCA] (mountain car: alpha 0.25, gamma 0.9, epsilon 0.1, "
@@ -194,14 +211,25 @@ _TABULAR_SOURCES = {"q_learning": "[NCA] (mountain car: alpha 0.25, gamma 0.9, e
                                   "epsilon 0.01)",
                     "users": "[NCA] Table 1",
                     "greedy_every": "ours (the paper reports no greedy evaluation)"}
+_WORLD_SOURCES = {
+    _MC_GOAL_ZERO: "[NCA] section 4.1: -1 per step, 0 on reaching the goal",
+    _MC: "gymnasium's reward: -1 on every step, the goal's included",
+    _CAR_RESET: "[NCA] section 4.2: a collision costs -100 'along with' a reset to a safe "
+                "position, the lowest speed and the heading with the longest free distance; "
+                "only the 3,000-step limit ends an episode",
+    _CAR: "ours (the first wave's reading): a collision ends the episode",
+}
 
 
-def _tabular_setups(env: str) -> dict[str, Setup]:
+def _tabular_setups(paper_env: str, ours_env: str) -> dict[str, Setup]:
     return {
-        "paper": Setup("paper", "the authors' parameters; PPR as the PPR study chose", env,
-                       ppr=PAPER_PPR, sources={**_TABULAR_SOURCES, "ppr": _PAPER_PPR_SOURCE}),
-        "ours": Setup("ours", "the first wave's reading: PPR decays 0.05 per episode", env,
-                      ppr=_OURS_PPR, sources={**_TABULAR_SOURCES, "ppr": _OURS_PPR_SOURCE}),
+        "paper": Setup("paper", "the authors' parameters, world and PPR as their text states "
+                       "them", paper_env, ppr=PAPER_PPR,
+                       sources={**_TABULAR_SOURCES, "ppr": _PAPER_PPR_SOURCE,
+                                "world": _WORLD_SOURCES[paper_env]}),
+        "ours": Setup("ours", "the first wave's reading: PPR decays 0.05 per episode", ours_env,
+                      ppr=_OURS_PPR, sources={**_TABULAR_SOURCES, "ppr": _OURS_PPR_SOURCE,
+                                              "world": _WORLD_SOURCES[ours_env]}),
     }
 
 
@@ -231,10 +259,19 @@ _MC_AGENTS = (
     "state-middle", "rule-full", "rule-half", "rule-quarter", "rule-middle", "bpa-o", "bpa-r",
     "bpa-p",
 )
+#: the mountain-car agents that follow stored advice through PPR (the others ignore its
+#: schedule: no advice kept, or kept advice always followed)
+_MC_PPR_AGENTS = tuple(k for k in _MC_AGENTS
+                       if k.split("-")[0] in ("pi", "pe", "state", "rule", "bpa")
+                       and not k.endswith("-noppr"))
+_MC_SENSITIVITY_VARIANTS = {
+    f"{base}@{name}": Variant(base, f"{base} with {_SENSITIVITY_LABELS[name]}", ppr=ppr)
+    for name, ppr in SENSITIVITY_READINGS.items() for base in _MC_PPR_AGENTS}
 
 EXPERIMENTS: dict[str, Experiment] = {
     "mountain-car": Experiment(
-        name="mountain-car", env="rdr_advice/MountainCar-v0", agents=_MC_AGENTS, runs=100,
+        name="mountain-car", env=_MC_GOAL_ZERO,
+        agents=(*_MC_AGENTS, *_MC_SENSITIVITY_VARIANTS), runs=100,
         episodes=500, reference="uql",
         plot_groups={
             "informative, non-persistent": ("npi-o", "npi-r", "npi-p"),
@@ -245,16 +282,21 @@ EXPERIMENTS: dict[str, Experiment] = {
             "state-based users": ("state-full", "state-half", "state-quarter", "state-middle"),
             "rule-based users": ("rule-full", "rule-half", "rule-quarter", "rule-middle"),
             "broad-persistent (clusters)": ("bpa-o", "bpa-r", "bpa-p"),
+            "PPR: the text's decay or constant psi (sensitivity)":
+                ("pi-r", "pi-r@constant", "pi-o", "pi-o@constant", "pi-r-noppr"),
         },
-        note="[NCA] 100 experiments per agent, 500 episodes.", setups=_tabular_setups(_MC),
+        note="[NCA] 100 experiments per agent, 500 episodes; the agents that use PPR run "
+             "again with constant psi (KEY@constant), a sensitivity reading.",
+        setups=_tabular_setups(_MC_GOAL_ZERO, _MC), variants=_MC_SENSITIVITY_VARIANTS,
+        sensitivity={name: _SENSITIVITY_LABELS[name] for name in SENSITIVITY_READINGS},
         success_steps=1000),
     "self-driving-car": Experiment(
-        name="self-driving-car", env="rdr_advice/SelfDrivingCar-v0",
+        name="self-driving-car", env=_CAR_RESET,
         agents=("uql", "state-avoid", "rule-avoid", "bpa-r"), runs=30, episodes=300,
         reference="uql",
         plot_groups={"state-based vs rule-based": ("state-avoid", "rule-avoid", "bpa-r")},
         note="the authors do not print the car's runs and episodes; 30 x 300 is our default.",
-        setups=_tabular_setups(_CAR), episode_limit=3000),
+        setups=_tabular_setups(_CAR_RESET, _CAR), episode_limit=3000),
     "robot": Experiment(
         name="robot", env=_ARENA, agents=("dqn", "npi-r", "bpa-r"),
         runs=5, episodes=500, reference="dqn",
@@ -278,7 +320,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                                         "pi-r-noppr") for name in PPR_STUDY_SCHEDULES},
         note="mountain car, the PPR schedules of [NCA]'s text and the [SEN] code side by side "
              "(20 runs x 500 episodes by default).",
-        setups={"paper": _tabular_setups(_MC)["paper"]}, variants=_STUDY_VARIANTS,
+        setups={"paper": _tabular_setups(_MC_GOAL_ZERO, _MC)["paper"]}, variants=_STUDY_VARIANTS,
         success_steps=1000),
 }
 
