@@ -82,8 +82,19 @@ The robot's experiments (:func:`run_robot`, keys ``dqn``, ``npi-r``, ``bpa-r``; 
 :mod:`rdr_advice.users.robot_oracle` with the preset's accuracy and availability; the bpa
 agent's k-means ([SEN]: k = 2) is fitted on the images of the trainer driving its own copy of
 the room (``ClusterConfig.trainer_steps`` agent steps with ``trainer_epsilon`` random actions).
-:data:`ROBOT_SETUPS` names two configurations: ``"ours"`` (the room, today's defaults) and
-``"paper"`` (the [SEN] code's arena, reflex, epsilon, PPR and trainer).
+:data:`ROBOT_SETUPS` names three configurations: ``"ours"`` (the room, today's defaults),
+``"paper"`` (the [SEN] code's arena, reflex, epsilon, PPR and trainer) and ``"sen-dqn"`` (the
+paper set-up with the [SEN] code's own DQN, :data:`SEN_DQN`).
+
+The [SEN] code's DQN is a set of options of this one (:data:`SEN_DQN`): a softmax output
+(``output_activation``), linear hidden layers (``activation``), Keras' initial weights
+(``weight_init``), squared error over every output against a target vector
+(``loss="mse"``, ``fit_targets="all-outputs"``), raw rewards (``reward_scale=1``), Nadam at 0.01
+(``optimizer``, ``learning_rate``, ``optimizer_eps``) and one fit per episode
+(``fit_schedule="per-episode"``, :meth:`DQNAgent.fit`): after each episode, as many distinct
+transitions as the episode had world steps (at most those stored) sampled from the replay,
+their targets computed once, one epoch over them in shuffled mini-batches of ``batch_size``,
+then the target network copied.
 """
 
 from __future__ import annotations
@@ -111,8 +122,8 @@ from rdr_advice.users import (SOURCE_EXPLORE, SOURCE_POLICY, SOURCE_REUSE,
 from envs import ARENA_ID, ROOM_ID
 
 from .factory import ClusterConfig
-from .networks import (ACTIVATIONS, IMAGE_SHAPE, NETWORKS, VECTOR_NETWORKS, build_q_network,
-                       frames_to_tensor, unit_scale, vectors_to_tensor)
+from .networks import (ACTIVATIONS, IMAGE_SHAPE, INITS, NETWORKS, OUTPUTS, VECTOR_NETWORKS,
+                       build_q_network, frames_to_tensor, unit_scale, vectors_to_tensor)
 from .progress import progress_bar
 from .replay import ReplayBatch, ReplayBuffer
 from .streams import RunStreams, run_ids, run_int_seed, run_seed_sequence
@@ -123,9 +134,11 @@ F = torch.nn.functional
 
 __all__ = ["DQNConfig", "DQNAgent", "image_features", "pose_features", "cluster_vectors",
            "RobotConfig", "ROBOT_ENV", "ARENA_ENV", "ROBOT_ENVS", "ROBOT_KEYS", "ROBOT_CLUSTERS",
-           "ROBOT_SETUPS", "PAPER_ROBOT", "robot_setup", "robot_spec", "build_robot_agent",
-           "run_robot", "train_robot", "make_robot_env", "trainer_images", "trainer_rollout", "DEVICES", "LOSSES",
-           "EPSILON_SCHEDULES", "REUSE_MODES", "CLUSTER_FEATURES", "resolve_device", "RunAfterRun"]
+           "ROBOT_SETUPS", "PAPER_ROBOT", "SEN_DQN", "SEN_ROBOT", "robot_setup", "robot_spec",
+           "build_robot_agent", "run_robot", "train_robot", "make_robot_env", "trainer_images",
+           "trainer_rollout", "DEVICES", "LOSSES", "EPSILON_SCHEDULES", "REUSE_MODES",
+           "OPTIMIZERS", "FIT_SCHEDULES", "FIT_TARGETS", "CLUSTER_FEATURES", "resolve_device",
+           "RunAfterRun"]
 
 #: the robot's room (the world names its ids: :data:`envs.ROOM_ID`)
 ROBOT_ENV = ROOM_ID
@@ -142,6 +155,12 @@ CLUSTER_FEATURES = ("gray", "pose")
 ROBOT_KEYS = ("dqn", "npi-r", "bpa-r")
 DEVICES = ("auto", "cpu", "cuda")
 LOSSES = ("huber", "mse")
+#: the optimisers of the Q-network (torch's own)
+OPTIMIZERS = ("adam", "nadam")
+#: when the network learns: every few agent steps (ours), or once per episode ([SEN] code)
+FIT_SCHEDULES = ("steps", "per-episode")
+#: what the loss compares: the taken action's output, or every output (Keras' target vector)
+FIT_TARGETS = ("action", "all-outputs")
 CHECKPOINT_FORMAT = "rdr-advice-dqn"
 CHECKPOINT_VERSION = 1
 
@@ -198,6 +217,36 @@ class DQNConfig:
     """``torch.set_num_threads`` for the process when the agent is built; ``None`` leaves it.
     One thread is the robust choice on a small shared CPU and when runs go side by side in
     processes (docs/dqn.md has the measurements)."""
+    output_activation: str = "linear"
+    """The network's last layer (:data:`agents.networks.OUTPUTS`): ``"linear"`` (Q-values) or
+    ``"softmax"`` (the [SEN] code's: the outputs are a distribution over the actions, each in
+    ``(0, 1)``, and the DQN reads them as action values: targets, argmax)."""
+    weight_init: str = "torch"
+    """The initial weights (:data:`agents.networks.INITS`): ``"torch"`` (torch's default) or
+    ``"glorot"`` (Keras' default, which the [SEN] code keeps: Glorot-uniform, zero biases)."""
+    optimizer: str = "adam"
+    """:data:`OPTIMIZERS`: ``"adam"`` (``torch.optim.Adam``) or ``"nadam"``
+    (``torch.optim.NAdam``: Adam with Nesterov momentum and the momentum schedule 0.004 of
+    Keras' ``Nadam``, the [SEN] code's), with step size ``learning_rate``."""
+    optimizer_eps: float = 1e-8
+    """The optimiser's epsilon (torch's default, 1e-8; Keras' is 1e-7)."""
+    fit_schedule: str = "steps"
+    """When the network learns (:data:`FIT_SCHEDULES`). ``"steps"``: one gradient step on
+    ``batch_size`` transitions (sampled with replacement) every ``train_every`` agent steps once
+    ``learning_starts`` are stored; the target network is copied every ``target_update_every``
+    agent steps. ``"per-episode"`` (the [SEN] code's ``execute`` -> ``updatePolicy(self.step)``
+    -> ``trainNetwork``): after each episode one *fit* (:meth:`DQNAgent.fit`) on
+    ``min(the episode's world steps, the replay's transitions)`` distinct transitions sampled
+    from the whole replay: their targets computed once, then one epoch over them in shuffled
+    mini-batches of ``batch_size`` (Keras' ``fit(epochs=1)``, whose batch is 32), that is
+    ``ceil(n / batch_size)`` gradient steps; then the target network is copied.
+    ``train_every``, ``learning_starts`` and ``target_update_every`` do not apply to it."""
+    fit_targets: str = "action"
+    """What the loss compares (:data:`FIT_TARGETS`). ``"action"``: the taken action's output
+    with its temporal-difference target. ``"all-outputs"`` (the [SEN] code's ``trainNetwork``,
+    which hands Keras' ``fit`` a target vector): every output, the taken action's with its
+    target and each other action's with the online network's own output when the targets were
+    computed (held fixed through a fit); the loss is the mean over all outputs."""
 
     def __post_init__(self) -> None:
         known = (*NETWORKS, *VECTOR_NETWORKS)
@@ -212,14 +261,20 @@ class DQNConfig:
             raise ConfigError(f"loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
         if self.device not in DEVICES:
             raise ConfigError(f"device must be one of {', '.join(DEVICES)}, got {self.device!r}")
-        if self.epsilon_schedule not in EPSILON_SCHEDULES:
-            raise ConfigError(f"epsilon_schedule must be one of {', '.join(EPSILON_SCHEDULES)}, "
-                              f"got {self.epsilon_schedule!r}")
+        for name, known in (("epsilon_schedule", EPSILON_SCHEDULES),
+                            ("output_activation", OUTPUTS), ("weight_init", INITS),
+                            ("optimizer", OPTIMIZERS), ("fit_schedule", FIT_SCHEDULES),
+                            ("fit_targets", FIT_TARGETS)):
+            value = getattr(self, name)
+            if value not in known:
+                hint, extra = suggestion(str(value), known)
+                raise ConfigError(f"DQN {name} must be one of {', '.join(known)}, got "
+                                  f"{value!r}{extra}")
         for name in ("gamma", "epsilon_start", "epsilon_end", "epsilon_decay"):
             value = getattr(self, name)
             if not is_number(value) or not 0.0 <= value <= 1.0:
                 raise ConfigError(f"DQN {name} must be a number in [0, 1], got {value!r}")
-        for name in ("learning_rate", "reward_scale"):
+        for name in ("learning_rate", "reward_scale", "optimizer_eps"):
             value = getattr(self, name)
             if not is_number(value) or not math.isfinite(value) or value <= 0:
                 raise ConfigError(f"DQN {name} must be a positive number, got {value!r}")
@@ -463,17 +518,19 @@ class DQNAgent:
         torch_seed = int(torch_seq.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
         with torch.random.fork_rng(devices=[]):  # the global generator is left untouched
             torch.manual_seed(torch_seed)
-            self.online = build_q_network(cfg.network, self.n_actions, cfg.activation,
-                                          input_shape=shape, low=low, high=high)
-            self.target = build_q_network(cfg.network, self.n_actions, cfg.activation,
-                                          input_shape=shape, low=low, high=high)
+            net = dict(input_shape=shape, low=low, high=high, output=cfg.output_activation,
+                       init=cfg.weight_init)
+            self.online = build_q_network(cfg.network, self.n_actions, cfg.activation, **net)
+            self.target = build_q_network(cfg.network, self.n_actions, cfg.activation, **net)
         self.target.load_state_dict(self.online.state_dict())
         # channels-last weights match the frames' layout (frames_to_tensor permutes without a
         # copy), which oneDNN and cuDNN convolve fastest
         self.online.to(self.device, memory_format=torch.channels_last)
         self.target.to(self.device, memory_format=torch.channels_last)
         self.target.requires_grad_(False)
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=cfg.learning_rate)
+        optimizer = torch.optim.NAdam if cfg.optimizer == "nadam" else torch.optim.Adam
+        self.optimizer = optimizer(self.online.parameters(), lr=cfg.learning_rate,
+                                   eps=cfg.optimizer_eps)
         self.replay = ReplayBuffer(cfg.buffer_size, shape, np.random.default_rng(replay_seq),
                                    dtype=self._obs_dtype)
         self._user_width = user.uniforms_per_step if user is not None else 0
@@ -481,6 +538,7 @@ class DQNAgent:
                                   purpose="agent")
         self.steps = 0       # agent steps taken (decisions, with reflex)
         self.updates = 0     # gradient steps taken
+        self.fits = 0        # per-episode fits (fit_schedule="per-episode")
         self.episodes = 0    # episodes finished
         self.world_steps = 0  # environment world steps (reflex included)
         self._env_seeded = False
@@ -513,10 +571,11 @@ class DQNAgent:
                 torch.from_numpy(batch.terminated).to(dev, non_blocking=True),
                 to_tensor(batch.next_obs, dev))
 
-    def learn(self, obs: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
-              terminated: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
-        """One gradient step on a batch of device tensors; returns the loss (a 0-d tensor, not
-        synchronised). This is all of an update but the sampling: the benchmark's bare loop."""
+    def td_target(self, reward: torch.Tensor, terminated: torch.Tensor,
+                  next_obs: torch.Tensor) -> torch.Tensor:
+        """``(n,)`` temporal-difference targets ``reward_scale * r + gamma * (1 - terminated) *
+        max_a' Q_target(s', a')`` (``double_q``: the online network picks ``a'``), without
+        gradients."""
         cfg = self.config
         with torch.no_grad():
             next_q = self.target(next_obs)
@@ -525,9 +584,27 @@ class DQNAgent:
                 best = next_q.gather(1, pick).squeeze(1)
             else:
                 best = next_q.max(dim=1).values
-            target = reward * cfg.reward_scale + cfg.gamma * (1.0 - terminated) * best
-        q = self.online(obs).gather(1, action.unsqueeze(1)).squeeze(1)
-        loss = F.smooth_l1_loss(q, target) if cfg.loss == "huber" else F.mse_loss(q, target)
+            return reward * cfg.reward_scale + cfg.gamma * (1.0 - terminated) * best
+
+    def _full_targets(self, out: torch.Tensor, action: torch.Tensor,
+                      target: torch.Tensor) -> torch.Tensor | None:
+        """``fit_targets="all-outputs"``: the ``(n, A)`` target vectors, the outputs ``out``
+        (detached) with the taken actions' replaced by ``target``; ``None`` for ``"action"``."""
+        if self.config.fit_targets != "all-outputs":
+            return None
+        full = out.detach().clone()
+        full[torch.arange(full.shape[0], device=full.device), action] = target
+        return full
+
+    def _gradient_step(self, out: torch.Tensor, action: torch.Tensor, target: torch.Tensor,
+                       full: torch.Tensor | None) -> torch.Tensor:
+        """One optimiser step on the loss of the online outputs ``out`` (``(n, A)``, with
+        gradients): the taken actions' against ``target``, or with ``full`` (see
+        :meth:`_full_targets`) every output against it."""
+        cfg = self.config
+        if full is None:
+            out, full = out.gather(1, action.unsqueeze(1)).squeeze(1), target
+        loss = F.smooth_l1_loss(out, full) if cfg.loss == "huber" else F.mse_loss(out, full)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if cfg.max_grad_norm is not None:
@@ -536,9 +613,43 @@ class DQNAgent:
         self.updates += 1
         return loss.detach()
 
+    def learn(self, obs: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
+              terminated: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        """One gradient step on a batch of device tensors; returns the loss (a 0-d tensor, not
+        synchronised). This is all of an update but the sampling: the benchmark's bare loop."""
+        target = self.td_target(reward, terminated, next_obs)
+        out = self.online(obs)
+        return self._gradient_step(out, action, target, self._full_targets(out, action, target))
+
     def update(self) -> torch.Tensor:
         """Sample a batch from the replay and take one gradient step on it."""
         return self.learn(*self.batch_tensors(self.replay.sample(self.config.batch_size)))
+
+    def fit(self, n: int) -> int:
+        """The [SEN] code's per-episode fit (``fit_schedule="per-episode"``; its
+        ``trainNetwork`` and Keras' ``fit(states, targets, epochs=1)``): ``min(n, transitions
+        stored)`` distinct transitions sampled from the replay, their targets computed once
+        with the networks as they are (:meth:`td_target`; with ``fit_targets="all-outputs"``
+        the target vectors too), then one epoch over them in mini-batches of ``batch_size`` in
+        an order shuffled by the replay's generator, one gradient step each. The target network
+        is not copied here (:meth:`sync_target`). Returns the number of transitions fitted
+        (0 with an empty replay)."""
+        n = min(positive_int("n", n), len(self.replay))
+        if n == 0:
+            return 0
+        obs, action, reward, terminated, next_obs = self.batch_tensors(
+            self.replay.sample(n, replace=False))
+        target = self.td_target(reward, terminated, next_obs)
+        with torch.no_grad():
+            full = self._full_targets(self.online(obs), action, target)
+        order = torch.from_numpy(self.replay.rng.permutation(n)).to(self.device)
+        size = self.config.batch_size
+        for start in range(0, n, size):
+            rows = order[start:start + size]
+            self._gradient_step(self.online(obs[rows]), action[rows], target[rows],
+                                None if full is None else full[rows])
+        self.fits += 1
+        return n
 
     def sync_target(self) -> None:
         """Copy the online network's weights into the target network."""
@@ -637,6 +748,7 @@ class DQNAgent:
         replay.begin(obs)
         learning_starts, train_every = cfg.learning_starts, cfg.train_every
         target_every = cfg.target_update_every
+        per_episode = cfg.fit_schedule == "per-episode"
         episodes_done = 0
 
         def finish(done: int) -> TrainingResult:
@@ -648,7 +760,8 @@ class DQNAgent:
                                   log, info={"config": asdict(cfg), "ppr": asdict(ppr.config),
                                              "advice_type": INFORMATIVE, "seed": self.seed,
                                              "device": str(self.device),
-                                             "updates": self.updates, "agent_steps": self.steps,
+                                             "updates": self.updates, "fits": self.fits,
+                                             "agent_steps": self.steps,
                                              "world_steps": self.world_steps,
                                              "reuse": self.reuse},
                                   reuse_probability=prob_out[:, :done].copy(),
@@ -685,14 +798,18 @@ class DQNAgent:
                     ep_steps += 1
                     ep_world += int(info.get("world_steps", 1))
                     ep_return += float(reward)
-                    if self.steps >= learning_starts and self.steps % train_every == 0 \
-                            and len(replay):
-                        self.update()
-                    if self.steps % target_every == 0:
-                        self.sync_target()
+                    if not per_episode:
+                        if self.steps >= learning_starts and self.steps % train_every == 0 \
+                                and len(replay):
+                            self.update()
+                        if self.steps % target_every == 0:
+                            self.sync_target()
                     if terminated or truncated:
                         break
                     obs = next_obs
+                if per_episode:  # the [SEN] code: fit, copy the target, then epsilon decays
+                    self.fit(ep_world)
+                    self.sync_target()
                 self.world_steps += ep_world
                 steps_out[0, episode] = ep_world
                 rewards_out[0, episode] = ep_return
@@ -775,7 +892,8 @@ class DQNAgent:
         return {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
                 "config": asdict(self.config), "online": self.online.state_dict(),
                 "target": self.target.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "steps": self.steps, "updates": self.updates, "episodes": self.episodes}
+                "steps": self.steps, "updates": self.updates, "fits": self.fits,
+                "episodes": self.episodes}
 
     def load_state_dict(self, state: dict) -> None:
         """Restore :meth:`state_dict` output; raises :class:`ConfigError` for another format or
@@ -787,15 +905,18 @@ class DQNAgent:
             raise ConfigError(f"DQN checkpoint version {state.get('version')!r}; this version "
                               f"reads {CHECKPOINT_VERSION}")
         saved = state.get("config", {})
-        for name in ("network", "activation"):
-            if saved.get(name) != getattr(self.config, name):
-                raise ConfigError(f"the checkpoint's {name} is {saved.get(name)!r}, this "
+        for name in ("network", "activation", "output_activation"):
+            # a checkpoint written before a field existed holds that field's default
+            value = saved.get(name, getattr(DQNConfig, name))
+            if value != getattr(self.config, name):
+                raise ConfigError(f"the checkpoint's {name} is {value!r}, this "
                                   f"agent's {getattr(self.config, name)!r}")
         self.online.load_state_dict(state["online"])
         self.target.load_state_dict(state["target"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.steps = int(state["steps"])
         self.updates = int(state["updates"])
+        self.fits = int(state.get("fits", 0))
         self.episodes = int(state["episodes"])
 
     def save(self, path) -> Path:
@@ -941,8 +1062,26 @@ PAPER_ROBOT = RobotConfig(
     clusters=ROBOT_CLUSTERS, env_id=ARENA_ENV, reuse="random-branch", silence_covered=False,
     store_true_action=True, cluster_features="pose", episodes=500)
 
-#: the named robot set-ups: ``"ours"`` (the room, today's defaults) and ``"paper"`` ([SEN] code)
-ROBOT_SETUPS: dict[str, RobotConfig] = {"ours": RobotConfig(), "paper": PAPER_ROBOT}
+#: the [SEN] code's own DQN (Code/controllers/Supervisor.py of mwizard1010/robot-control):
+#: ``build_network`` (every layer linear, a softmax output, Keras' Glorot initialisation, loss
+#: ``'mse'``, ``Nadam(learning_rate=0.01)``, Keras' epsilon 1e-7, no clipping), ``trainNetwork``
+#: (raw rewards, gamma 0.99, a target vector per transition, ``fit(epochs=1)`` in Keras' batches
+#: of 32), ``execute`` (one fit per episode on ``self.step`` transitions sampled from the whole
+#: replay of 50,000, then ``update_target``), and the paper set-up's epsilon (x0.99 per episode)
+SEN_DQN = replace(PAPER_ROBOT.dqn, activation="linear", output_activation="softmax",
+                  weight_init="glorot", loss="mse", optimizer="nadam", learning_rate=0.01,
+                  optimizer_eps=1e-7, reward_scale=1.0, max_grad_norm=None, gamma=0.99,
+                  buffer_size=50_000, batch_size=32, fit_schedule="per-episode",
+                  fit_targets="all-outputs")
+
+#: the paper set-up (:data:`PAPER_ROBOT`: arena, reflex, per-cluster PPR, trainer) with the
+#: [SEN] code's own DQN (:data:`SEN_DQN`): a sensitivity run of the robot experiment
+SEN_ROBOT = replace(PAPER_ROBOT, dqn=SEN_DQN)
+
+#: the named robot set-ups: ``"ours"`` (the room, today's defaults), ``"paper"`` ([SEN] code,
+#: our DQN) and ``"sen-dqn"`` ([SEN] code, its DQN too)
+ROBOT_SETUPS: dict[str, RobotConfig] = {"ours": RobotConfig(), "paper": PAPER_ROBOT,
+                                        "sen-dqn": SEN_ROBOT}
 
 
 def robot_setup(name: str, *, k: int | None = None) -> RobotConfig:
@@ -1233,6 +1372,7 @@ def _gather_runs(runs, parts, episodes: int, log_interactions: bool) -> Training
         log = [record for part in parts for record in (part.interaction_log or ())]
     info = dict(first.info)
     info["updates"] = [part.info["updates"] for part in parts]
+    info["fits"] = [part.info.get("fits", 0) for part in parts]
     info["agent_steps"] = [part.info["agent_steps"] for part in parts]
     if "world_steps" in first.info:
         info["world_steps"] = [part.info.get("world_steps") for part in parts]

@@ -25,6 +25,14 @@ layers below, weight for weight.
     layer). Its input is scaled to ``[0, 1]`` by the observation's ranges where they are finite
     (:func:`unit_scale`; a :class:`~rdr_advice.wrappers.NamedFeatures` observation space holds
     the schema's ranges), and left as it is (float32) where they are not.
+
+Every network takes two more options (:func:`build_q_network`): ``output`` (:data:`OUTPUTS`),
+the activation of the last layer: ``"linear"`` (the default: one unbounded value per action, a
+Q-value) or ``"softmax"`` (the [SEN] code's ``Dense(3, activation='softmax')``: the outputs are
+a probability distribution over the actions, each in ``(0, 1)``, summing to 1; the DQN still
+reads them as action values), and ``init`` (:data:`INITS`): ``"torch"`` (torch's default
+initialisation of each layer) or ``"glorot"`` (Keras' default, which the [SEN] code keeps:
+Glorot-uniform weights, zero biases). Neither adds weights, so a state dict fits every output.
 """
 
 from __future__ import annotations
@@ -38,7 +46,8 @@ from rdr_advice.extras import require
 torch = require("torch", extra="dqn", purpose="the robot's DQN")
 nn = torch.nn
 
-__all__ = ["NETWORKS", "VECTOR_NETWORKS", "ACTIVATIONS", "SenCNN", "NatureCNN", "MLP",
+__all__ = ["NETWORKS", "VECTOR_NETWORKS", "ACTIVATIONS", "OUTPUTS", "INITS", "SenCNN",
+           "NatureCNN", "MLP",
            "build_q_network", "frames_to_tensor", "vectors_to_tensor", "unit_scale",
            "IMAGE_SHAPE", "MLP_HIDDEN"]
 
@@ -47,6 +56,10 @@ IMAGE_SHAPE = (64, 64, 3)
 #: the hidden layers of the vector network
 MLP_HIDDEN = (128, 128)
 ACTIVATIONS = ("relu", "linear")
+#: the last layer's activation: Q-values (linear), or the [SEN] code's softmax
+OUTPUTS = ("linear", "softmax")
+#: the initial weights: torch's default, or Keras' (Glorot-uniform weights, zero biases)
+INITS = ("torch", "glorot")
 
 
 def _activation(name: str) -> nn.Module:
@@ -55,6 +68,24 @@ def _activation(name: str) -> nn.Module:
     if name == "linear":
         return nn.Identity()
     raise ConfigError(f"activation must be one of {', '.join(ACTIVATIONS)}, got {name!r}")
+
+
+def _output(name: str) -> list[nn.Module]:
+    """The layers after the last dense layer: none (``"linear"``) or a softmax over actions."""
+    if name == "linear":
+        return []
+    if name == "softmax":
+        return [nn.Softmax(dim=1)]
+    raise ConfigError(f"output must be one of {', '.join(OUTPUTS)}, got {name!r}")
+
+
+def _glorot(net: nn.Module) -> None:
+    """Keras' default initialisation: Glorot-uniform weights and zero biases for every
+    convolution and dense layer (draws from torch's global generator)."""
+    for module in net.modules():
+        if isinstance(module, (nn.Conv2d, nn.Linear)):
+            nn.init.xavier_uniform_(module.weight)
+            nn.init.zeros_(module.bias)
 
 
 def _same(kernel: int) -> nn.Module:
@@ -81,7 +112,7 @@ class SenCNN(nn.Module):
     """The [SEN] CNN (see the module docstring)."""
 
     def __init__(self, n_actions: int, activation: str = "relu",
-                 input_shape: tuple[int, int, int] = IMAGE_SHAPE) -> None:
+                 input_shape: tuple[int, int, int] = IMAGE_SHAPE, output: str = "linear") -> None:
         super().__init__()
         act = _activation
         self.features = nn.Sequential(
@@ -92,7 +123,7 @@ class SenCNN(nn.Module):
         )
         self.head = nn.Sequential(nn.Linear(_flat_size(self.features, input_shape), 256),
                                   act(activation),
-                                  nn.Linear(256, n_actions))
+                                  nn.Linear(256, n_actions), *_output(output))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.head(self.features(x))
@@ -102,7 +133,7 @@ class NatureCNN(nn.Module):
     """The Nature-DQN CNN (see the module docstring), on images of ``input_shape``."""
 
     def __init__(self, n_actions: int, activation: str = "relu",
-                 input_shape: tuple[int, int, int] = IMAGE_SHAPE) -> None:
+                 input_shape: tuple[int, int, int] = IMAGE_SHAPE, output: str = "linear") -> None:
         super().__init__()
         act = _activation
         self.features = nn.Sequential(
@@ -113,7 +144,7 @@ class NatureCNN(nn.Module):
         )
         self.head = nn.Sequential(nn.Linear(_flat_size(self.features, input_shape), 512),
                                   act(activation),
-                                  nn.Linear(512, n_actions))
+                                  nn.Linear(512, n_actions), *_output(output))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.head(self.features(x))
@@ -136,7 +167,8 @@ class MLP(nn.Module):
     :func:`unit_scale` of ``low`` and ``high`` (default: unscaled), ``hidden`` layers."""
 
     def __init__(self, n_inputs: int, n_actions: int, activation: str = "relu", *,
-                 low=None, high=None, hidden: tuple[int, ...] = MLP_HIDDEN) -> None:
+                 low=None, high=None, hidden: tuple[int, ...] = MLP_HIDDEN,
+                 output: str = "linear") -> None:
         super().__init__()
         n_inputs = positive_int("n_inputs", n_inputs)
         if low is None or high is None:
@@ -152,7 +184,7 @@ class MLP(nn.Module):
         for size in hidden:
             layers += [nn.Linear(width, int(size)), _activation(activation)]
             width = int(size)
-        layers.append(nn.Linear(width, n_actions))
+        layers += [nn.Linear(width, n_actions), *_output(output)]
         self.body = nn.Sequential(*layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -167,16 +199,18 @@ VECTOR_NETWORKS: dict[str, type[nn.Module]] = {"mlp": MLP}
 
 def build_q_network(name: str, n_actions: int, activation: str = "relu", *,
                     input_shape: tuple[int, ...] = IMAGE_SHAPE, low=None,
-                    high=None) -> nn.Module:
+                    high=None, output: str = "linear", init: str = "torch") -> nn.Module:
     """A fresh network ``name`` with ``n_actions`` outputs for observations of
     ``input_shape``: an image network of :data:`NETWORKS` for ``(H, W, C)`` images, the vector
     network of :data:`VECTOR_NETWORKS` for ``(d,)`` vectors (``low``/``high``: the ranges its
-    input is scaled by, see :func:`unit_scale`).
+    input is scaled by, see :func:`unit_scale`). ``output``: the last layer's activation
+    (:data:`OUTPUTS`); ``init``: the initial weights (:data:`INITS`; see the module docstring).
 
-    Its weights come from torch's default initialisation and so from torch's global generator;
-    callers that need reproducible weights seed it (see :class:`agents.dqn.DQNAgent`).
-    Raises :class:`ConfigError` for an unknown name or activation, a bad ``n_actions``, or a
-    network that does not take observations of ``input_shape``.
+    Its weights come from torch's initialisation (``"torch"``, then, for ``"glorot"``, a second
+    pass over the layers) and so from torch's global generator; callers that need reproducible
+    weights seed it (see :class:`agents.dqn.DQNAgent`).
+    Raises :class:`ConfigError` for an unknown name, activation, output or init, a bad
+    ``n_actions``, or a network that does not take observations of ``input_shape``.
     """
     known = (*NETWORKS, *VECTOR_NETWORKS)
     if name not in known:
@@ -184,17 +218,25 @@ def build_q_network(name: str, n_actions: int, activation: str = "relu", *,
         raise ConfigError(f"unknown network {name!r} (networks: {', '.join(known)}){extra}")
     positive_int("n_actions", n_actions)
     _activation(activation)
+    _output(output)
+    if init not in INITS:
+        raise ConfigError(f"init must be one of {', '.join(INITS)}, got {init!r}")
     shape = tuple(int(d) for d in input_shape)
     if name in VECTOR_NETWORKS:
         if len(shape) != 1:
             raise ConfigError(f"network {name!r} takes vectors; the observations are {shape} "
                               f"(images take {', '.join(NETWORKS)})")
-        return VECTOR_NETWORKS[name](shape[0], int(n_actions), activation, low=low, high=high)
-    if len(shape) != 3:
+        net = VECTOR_NETWORKS[name](shape[0], int(n_actions), activation, low=low, high=high,
+                                    output=output)
+    elif len(shape) != 3:
         raise ConfigError(f"network {name!r} takes (height, width, channels) images; the "
                           f"observations are {shape} (vectors take "
                           f"{', '.join(VECTOR_NETWORKS)})")
-    return NETWORKS[name](int(n_actions), activation, shape)
+    else:
+        net = NETWORKS[name](int(n_actions), activation, shape, output=output)
+    if init == "glorot":
+        _glorot(net)
+    return net
 
 
 def frames_to_tensor(frames: np.ndarray, device: torch.device) -> torch.Tensor:

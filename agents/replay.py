@@ -17,6 +17,8 @@ Sampling
     the valid ones, by rejection from uniform slot indices of the buffer's own
     ``numpy.random.Generator``: the same generator state gives the same batch. The returned
     arrays are views of preallocated batch buffers, valid until the next call.
+    ``sample(batch, replace=False)`` draws ``batch`` distinct transitions instead (Python's
+    ``random.sample`` over a deque, as the [SEN] code samples its replay), into new arrays.
 """
 
 from __future__ import annotations
@@ -122,11 +124,20 @@ class ReplayBuffer:
         self._n_valid += 1
         self._current = nxt
 
-    def sample(self, batch: int) -> ReplayBatch:
+    def sample(self, batch: int, *, replace: bool = True) -> ReplayBatch:
         """``batch`` transitions drawn uniformly among the valid ones (see the module
-        docstring). Raises :class:`ConfigError` when the buffer holds no transition."""
+        docstring); with ``replace=False`` distinct ones, in the order drawn, in new arrays.
+        Raises :class:`ConfigError` when the buffer holds no transition, or, without
+        replacement, fewer than ``batch``."""
         if self._n_valid == 0:
             raise ConfigError("the replay buffer holds no transition to sample yet")
+        if not replace:
+            if not is_int(batch) or not 0 < batch <= self._n_valid:
+                raise ConfigError(f"a sample without replacement takes 1 to {self._n_valid} "
+                                  f"transitions (those stored), got {batch!r}")
+            idx = self.rng.choice(np.flatnonzero(self.valid), size=batch, replace=False)
+            return ReplayBatch(self.frames[idx], self.actions[idx], self.rewards[idx],
+                               self.terminated[idx], self.frames[(idx + 1) % self.capacity])
         out = self._batch.get(batch)
         if out is None:
             out = ReplayBatch(np.empty((batch, *self.frame_shape), dtype=self.dtype),

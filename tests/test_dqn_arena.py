@@ -41,7 +41,7 @@ def _level(features) -> float:
 
 # -- the named set-ups ---------------------------------------------------------------------
 def test_the_named_set_ups_are_ours_unchanged_and_the_sen_codes():
-    assert set(ROBOT_SETUPS) == {"ours", "paper"}
+    assert set(ROBOT_SETUPS) == {"ours", "paper", "sen-dqn"}  # sen-dqn: tests/test_sen_dqn.py
     assert ROBOT_SETUPS["ours"] == RobotConfig()
     assert RobotConfig().env_id == "rdr_advice/DomesticRobot-v0"
     paper = ROBOT_SETUPS["paper"]

@@ -29,8 +29,9 @@ def add_parser(sub) -> None:
     parser.add_argument("--config", dest="setup", metavar="NAME",
                         help="the experiment's named configuration: 'paper' (the default: the "
                         "authors' choices where their text or code pins one) or 'ours' (the "
-                        "first wave's readings); see docs/results.md. Not for a grid file "
-                        "(the file is its configuration)")
+                        "first wave's readings); the robot's also 'sen-dqn' (paper with the "
+                        "[SEN] code's own DQN, docs/dqn.md); see docs/results.md. Not for a "
+                        "grid file (the file is its configuration)")
     parser.add_argument("--runs", type=int,
                         help="runs per agent (default: the paper's, or the grid file's)")
     parser.add_argument("--greedy-every", type=int, metavar="N",

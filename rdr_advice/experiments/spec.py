@@ -251,6 +251,15 @@ _ROBOT_SETUPS = {
                   ppr=_OURS_PPR, greedy_every=10, learner={"robot": "ours"},
                   sources={"world": "ours (a furnished 8 m room)", "ppr": _OURS_PPR_SOURCE}),
 }
+#: a sensitivity run: "paper" with the [SEN] code's own DQN instead of ours (docs/dqn.md)
+_ROBOT_SETUPS["sen-dqn"] = Setup(
+    "sen-dqn", "the paper set-up with the [SEN] code's own DQN (a sensitivity run)", _ARENA,
+    ppr=_ROBOT_SETUPS["paper"].ppr, greedy_every=10, learner={"robot": "sen-dqn"},
+    sources={**_ROBOT_SETUPS["paper"].sources,
+             "dqn": "[SEN] code (Supervisor.py: build_network, trainNetwork, execute): linear "
+                    "layers, softmax output, squared error over the 3 outputs on raw rewards, "
+                    "Nadam 0.01; after each episode one fit (one epoch, batches of 32) on as "
+                    "many replay transitions as the episode had steps, then the target copy"})
 
 
 _MC_AGENTS = (
