@@ -242,7 +242,7 @@ def test_a_grid_agent_trains_as_the_paper_s_agent_of_the_same_settings():
     from rdr_advice.experiments.runner import Unit
 
     grid = parse_grid('env = "rdr_advice/MountainCar-v0"\nruns = 2\nepisodes = 4\n'
-                      '[ppr]\nschedule = "constant"\npsi = 0.8\n'
+                      '[ppr]\nschedule = "episode-multiplicative"\npsi = 0.8\ndecay = 0.05\n'
                       '[agents]\n"pi-r" = "pi-r"\n'
                       'tuned = {agent = "persistent", user = "realistic", ppr = {psi = 0.5}}\n')
     exp = grid.experiment

@@ -336,7 +336,7 @@ def test_the_configuration_is_recorded_in_full(tmp_path):
 
 def test_the_legend_explains_every_agent_name(tmp_path):
     from rdr_advice.experiments import experiment, write_outputs
-    from rdr_advice.experiments.outputs import describe_agent
+    from rdr_advice.experiments.report import describe_agent
 
     expected = {
         "uql": "unassisted Q-learning (no advice), the baseline",
