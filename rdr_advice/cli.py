@@ -6,7 +6,10 @@ an unknown option value, a missing file) is reported on stderr as
 MESSAGE`` where there is no position, as for a missing file), followed by the file's warnings
 (``PATH:LINE:COL: warning: MESSAGE``, with a caret too), and the exit status is 2; no Python
 traceback is shown. Output into a closed pipe (``rdr-advice coverage FILE | head -3``) ends the
-command quietly with status 141 (128 + SIGPIPE), as other command-line tools do.
+command quietly with status 141 (128 + SIGPIPE), as other command-line tools do. ``SIGTERM``
+(``kill PID``) unwinds the command as Ctrl-C does, so that its cleanup runs (an experiment
+stops its worker processes and releases its folder) and it exits with status 143 (128 +
+SIGTERM).
 """
 
 from __future__ import annotations
@@ -15,7 +18,9 @@ import argparse
 import errno
 import importlib
 import os
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from .commands import COMMANDS
@@ -83,9 +88,31 @@ def _report_errors(err: BaseException, stream) -> None:
             print(f"rdr-advice: error: {one}", file=stream)
 
 
+class _Terminated(BaseException):
+    """Raised in the main thread on SIGTERM, so that ``finally`` blocks and the experiment
+    runner's clean-up (terminating its workers) run before the command exits."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise _Terminated(signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main_thread else None
+    try:
+        return _run(args)
+    except _Terminated:
+        print("rdr-advice: terminated", file=sys.stderr)
+        return 143
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         status = int(args.handler(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, not at exit

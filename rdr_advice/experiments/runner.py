@@ -319,9 +319,11 @@ def _run_pool(units: list[Unit], config: ExperimentConfig, done, advance) -> Non
             for future in finished:
                 done(futures[future], future.result())
     except BaseException:
-        # fail fast: drop the queued units instead of finishing them before reporting
+        # fail fast: drop the queued units and stop the running ones instead of finishing
+        # them before reporting (shutdown forgets the pool's processes: take them first)
+        processes = list((getattr(pool, "_processes", None) or {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
+        for process in processes:
             process.terminate()
         raise
     finally:
