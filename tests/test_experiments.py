@@ -646,6 +646,9 @@ def test_the_mountain_car_report_gives_each_verdict_under_the_text_and_constant_
     theirs = {c["claim"]: c["verdict"] for c in constant["claims"]}
     claim = "PI-R (with PPR) ends with fewer steps than UQL"
     assert ours[claim] == "not reproduced" and theirs[claim] == "reproduced"
+    # the configuration's own verdicts never count the readings' agents (pi-* matches both)
+    bound = next(c for c in summary["claims"] if c["claim"].startswith("every persistent"))
+    assert "@constant" not in bound["ours"] and "pi-r 0" in bound["ours"]
     write_outputs(exp, records, tmp_path, runs=3, episodes=20, seed=0, plots=False,
                   setup={"name": "paper"})
     report = (tmp_path / "report.md").read_text()

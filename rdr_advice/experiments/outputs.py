@@ -281,7 +281,10 @@ def summarise(exp: Experiment, records: Mapping[str, Sequence[RunRecord]], *, ru
         summary["grid"] = json.loads(json.dumps(exp.grid))
         claims = []
     else:
-        claims = evaluate_claims({"experiment": exp.name, "agents": agents})
+        # the configuration's own verdicts judge its own agents, not the readings' stand-ins
+        own = {k: v for k, v in agents.items()
+               if not any(k.endswith(f"@{name}") for name in exp.sensitivity)}
+        claims = evaluate_claims({"experiment": exp.name, "agents": own})
         readings = {name: sensitivity_claims({"experiment": exp.name, "agents": agents}, name)
                     for name in exp.sensitivity}
         readings = {name: found for name, found in readings.items() if found}

@@ -177,6 +177,12 @@ def _scale(summary: dict) -> str:
     return f"{runs} run{'' if counts == [1] else 's'} x {summary['episodes']} episodes per agent"
 
 
+def _config_option(summary: dict) -> str:
+    """`` --config NAME`` when the summary's configuration is not ``paper`` (the default)."""
+    name = summary.get("config", {}).get("name")
+    return f" --config {name}" if name and name != "paper" else ""
+
+
 def _claims_section(summary: dict) -> list[str]:
     scale = _scale(summary)
     claims = summary.get("claims", [])
@@ -206,8 +212,9 @@ def _claims_section(summary: dict) -> list[str]:
                     + "; ".join(f"\"{_md(c)}\"" for c in open_claims)
                     + ". For a comparison, partly means the mean is on the paper's side but the "
                     "intervals overlap (or an agent has one run), which more runs can settle "
-                    f"(`rdr-advice experiment {summary['experiment']} --runs N`; the paper's "
-                    "scale is the default); for a bound, that only some agents meet it."
+                    f"(`rdr-advice experiment {summary['experiment']}{_config_option(summary)} "
+                    "--runs N`; the paper's scale is the default); for a bound, that only some "
+                    "agents meet it."
                     if open_claims else "Every claim is decided at this scale."))
     readings = summary.get("sensitivity", {})
     for name, reading in readings.items():
