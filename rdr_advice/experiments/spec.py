@@ -201,7 +201,7 @@ _PAPER_PPR_SOURCE = ("[NCA] text: psi starts at 0.8 and 'decreases by 5% each ep
                      "results")
 #: the sensitivity readings of the mountain-car experiment: the agents that use PPR trained
 #: again with another schedule (``pi-r@constant``), judged against the same claims
-SENSITIVITY_READINGS: dict[str, dict] = {"constant": {"schedule": "constant", "psi": 0.8}}
+SENSITIVITY_READINGS: dict[str, dict] = {"constant": {**PPR_STUDY_SCHEDULES["constant"], "psi": 0.8}}
 _SENSITIVITY_LABELS = {"constant": "constant psi 0.8 (never decays): a sensitivity reading, "
                                    "not the paper's text"}
 _OURS_PPR = {"schedule": "episode-absolute", "psi": 0.8, "decay": 0.05}
